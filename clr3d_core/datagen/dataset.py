@@ -1,0 +1,163 @@
+"""Many generated scenes and their 7:1:2 train/val/test split by scene.
+
+Layout of a dataset folder::
+
+    dataset.json             what was asked for (level, base seed, views, size, scene count)
+    scenes/<scene_id>/       one scene folder per scene (see :mod:`clr3d_core.datagen.writer`);
+                             scene i uses seed ``seed + i``
+    splits.json              {"train": [scene_id, ...], "val": [...], "test": [...]}
+
+Every scene folder is written atomically, so a scene folder that exists is complete: running the
+same dataset again skips the scenes already there (resume after an interruption) and adds
+scenes when ``scenes`` grew. The split is a seeded shuffle of the scene ids, then cut 7:1:2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import storage
+from ..errors import InputError, OutputExistsError
+from ..jobs import CancelToken, Progress, check, report
+from .generate import GenerateConfig
+
+log = logging.getLogger(__name__)
+
+SPLITS = ("train", "val", "test")
+SPLIT_RATIOS = (0.7, 0.1, 0.2)
+"""Fractions of scenes in train, val and test (the benchmark's 7:1:2)."""
+
+_FORMAT = "clr3d-dataset"
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """A dataset of generated scenes."""
+
+    scenes: int = field(default=10, metadata={"help": "number of scenes"})
+    scene: GenerateConfig = field(
+        default=GenerateConfig(),
+        metadata={"help": "the scene settings; scene i uses seed scene.seed + i"})
+
+    def __post_init__(self) -> None:
+        if self.scenes < 1:
+            raise InputError(f"scenes must be at least 1, not {self.scenes}")
+
+    def scene_config(self, i: int) -> GenerateConfig:
+        return dataclasses.replace(self.scene, seed=self.scene.seed + i)
+
+    def manifest(self) -> dict[str, Any]:
+        s = self.scene
+        return {"format": _FORMAT, "version": 1, "level": s.level, "seed": s.seed,
+                "views": s.n_views, "size": f"{s.width}x{s.height}", "scenes": self.scenes}
+
+
+def split_scenes(scene_ids: list[str], seed: int,
+                 ratios: tuple[float, float, float] = SPLIT_RATIOS) -> dict[str, list[str]]:
+    """Deterministic split of ``scene_ids`` by a seeded shuffle, cut in ``ratios``.
+
+    The counts are the largest-remainder rounding of ``ratios * n`` (10 scenes: 7 / 1 / 2).
+    """
+    ids = sorted(scene_ids)
+    n = len(ids)
+    exact = np.asarray(ratios, dtype=np.float64) / sum(ratios) * n
+    counts = np.floor(exact).astype(int)
+    for i in np.argsort(-(exact - counts), kind="stable")[: n - counts.sum()]:
+        counts[i] += 1
+    order = np.random.default_rng(seed).permutation(n)
+    shuffled = [ids[i] for i in order]
+    cut = np.concatenate([[0], np.cumsum(counts)])
+    return {name: sorted(shuffled[cut[k]:cut[k + 1]]) for k, name in enumerate(SPLITS)}
+
+
+@dataclass(frozen=True)
+class DatasetResult:
+    path: Path
+    scene_ids: tuple[str, ...]
+    generated: int
+    skipped: int
+    frames: int
+    splits: dict[str, list[str]]
+    seconds: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"path": str(self.path), "scenes": len(self.scene_ids),
+                "generated": self.generated, "skipped": self.skipped, "frames": self.frames,
+                "splits": {k: len(v) for k, v in self.splits.items()},
+                "seconds": round(self.seconds, 3)}
+
+
+def _check_out(out: Path, manifest: dict[str, Any], overwrite: bool) -> bool:
+    """Whether ``out`` holds an earlier run of this dataset (to resume); refuse anything else."""
+    if out.exists() and not out.is_dir():
+        raise OutputExistsError("is a file, not a dataset folder", out)
+    if not out.exists() or not any(out.iterdir()):
+        return False
+    path = out / "dataset.json"
+    if path.is_file():
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, ValueError):
+            old = None
+        if isinstance(old, dict) and all(old.get(k) == v for k, v in manifest.items()
+                                         if k != "scenes"):
+            return True
+    if overwrite:
+        return False
+    raise OutputExistsError("already exists and is not this dataset (use --force to regenerate "
+                            "its scenes)", out)
+
+
+def _frame_count(scene: Path) -> int:
+    try:
+        return len(json.loads((scene / "transforms.json").read_text())["frames"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+
+
+def generate_dataset(cfg: DatasetConfig, out: str | Path, progress: Progress | None = None,
+                     cancel: CancelToken | None = None, *, overwrite: bool = False,
+                     ) -> DatasetResult:
+    """Generate ``cfg.scenes`` scenes under ``out/scenes`` and write ``out/splits.json``.
+
+    ``progress(done, total, scene_id)`` counts scenes. A folder that holds an earlier run of the
+    same dataset is resumed (complete scenes are skipped); any other non-empty ``out`` is refused
+    unless ``overwrite``, which regenerates every scene.
+    """
+    from .config import HouseConfig
+    from .generate import generate_scene
+
+    t0 = time.perf_counter()
+    out = Path(out).absolute()
+    manifest = cfg.manifest()
+    resume = _check_out(out, manifest, overwrite)
+    storage.write_json(out / "dataset.json", manifest)
+    ids, generated, skipped, frames = [], 0, 0, 0
+    for i in range(cfg.scenes):
+        check(cancel)
+        scfg = cfg.scene_config(i)
+        scene_id = HouseConfig(level=scfg.level, seed=scfg.seed).scene_id
+        folder = out / "scenes" / scene_id
+        report(progress, i, cfg.scenes, scene_id)
+        if resume and folder.is_dir() and any(folder.iterdir()) and not overwrite:
+            skipped += 1
+            frames += _frame_count(folder)
+            log.info("scene %s exists, skipped", scene_id)
+        else:
+            result = generate_scene(scfg, folder, cancel=cancel, overwrite=overwrite)
+            generated += 1
+            frames += result.frames
+        ids.append(scene_id)
+    report(progress, cfg.scenes, cfg.scenes)
+    splits = split_scenes(ids, cfg.scene.seed)
+    storage.write_json(out / "splits.json", splits)
+    return DatasetResult(path=out, scene_ids=tuple(ids), generated=generated, skipped=skipped,
+                         frames=frames, splits=splits, seconds=time.perf_counter() - t0)

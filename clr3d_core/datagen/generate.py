@@ -1,0 +1,189 @@
+"""The ``generate`` job: build a house, capture it with the exploring agent, write a scene folder.
+
+``generate_scene(cfg, out)`` ties the stages together: :func:`~clr3d_core.datagen.house.build_house`
+(floor plan and furniture), :class:`~clr3d_core.datagen.raycast.RaycastRenderer` (one ray-casting
+scene per house), :class:`~clr3d_core.datagen.agent.Explorer` (navigable points, paths, the depth
+keep rule) and :class:`~clr3d_core.datagen.writer.SceneWriter` (the scene folder), all inside
+:func:`~clr3d_core.storage.atomic_folder`: ``out`` appears only when the scene is complete.
+The camera has a 90 degree horizontal field of view (``fx = width / 2``) and square pixels.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError, SceneError
+from ..jobs import CancelToken, Progress, check, report
+from ..scene.structures import Intrinsics
+from .agent import AgentConfig
+from .config import LEVELS
+from .raycast import ShadingConfig
+from .structures import House
+
+log = logging.getLogger(__name__)
+
+DEFAULT_VIEWS = {"single-room": 100, "multi-room": 300, "house": 600}
+"""Kept views per level when ``GenerateConfig.views`` is None."""
+
+PREVIEW_VIEWS = 16
+"""Number of sample views on the contact sheet."""
+
+
+def _help(text: str, default):
+    return field(default=default, metadata={"help": text})
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """One generated scene: which house, how many views, at what size."""
+
+    level: str = _help('"single-room", "multi-room" or "house"', "single-room")
+    seed: int = _help("seed of the house and of the agent (same seed, same scene)", 0)
+    views: int | None = _help("number of kept views; None = the level's default "
+                              "(100 / 300 / 600)", None)
+    width: int = _help("image width (px)", 256)
+    height: int = _help("image height (px)", 256)
+    preview: bool = _help("also write preview/floorplan.png and preview/views.png", False)
+    agent: AgentConfig = _help("how the camera agent explores", AgentConfig())
+    shading: ShadingConfig = _help("how the ray caster shades", ShadingConfig())
+
+    def __post_init__(self) -> None:
+        if self.level not in LEVELS:
+            raise InputError(f"level must be one of {', '.join(LEVELS)}, not {self.level!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError(f"seed must be a non-negative integer, not {self.seed!r}")
+        if self.views is not None and self.views < 1:
+            raise InputError(f"views must be at least 1, not {self.views}")
+        if not (8 <= self.width <= 4096 and 8 <= self.height <= 4096):
+            raise InputError(f"image size must be between 8 and 4096 px a side, "
+                             f"not {self.width}x{self.height}")
+
+    @property
+    def n_views(self) -> int:
+        return self.views if self.views is not None else DEFAULT_VIEWS[self.level]
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        """90 degree horizontal field of view, square pixels, principal point at the centre."""
+        f = self.width / 2.0
+        return Intrinsics(f, f, (self.width - 1) / 2.0, (self.height - 1) / 2.0, self.width,
+                          self.height)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"WxH"`` (or a single number for a square) -> (width, height); InputError if malformed."""
+    parts = text.lower().split("x")
+    try:
+        if len(parts) == 1:
+            w = h = int(parts[0])
+        elif len(parts) == 2:
+            w, h = int(parts[0]), int(parts[1])
+        else:
+            raise ValueError
+    except ValueError:
+        raise InputError(f"size must look like 256x256 (width x height), not {text!r}") from None
+    return w, h
+
+
+@dataclass(frozen=True)
+class GenerateResult:
+    """What :func:`generate_scene` made; ``frames`` may be below ``views`` (see the log).
+
+    capture_points : navigable points with at least one kept view; ``points_visited`` counts
+        every point the agent stood on (some give no view that passes the depth rule).
+    """
+
+    path: Path
+    scene_id: str
+    level: str
+    seed: int
+    frames: int
+    views: int
+    n_objects: int
+    n_rooms: int
+    triangles: int
+    capture_points: int
+    points_visited: int
+    width: int
+    height: int
+    seconds: float
+    previews: tuple[Path, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"path": str(self.path), "scene_id": self.scene_id, "level": self.level,
+                "seed": self.seed, "frames": self.frames, "views": self.views,
+                "n_objects": self.n_objects, "n_rooms": self.n_rooms,
+                "triangles": self.triangles, "capture_points": self.capture_points,
+                "points_visited": self.points_visited,
+                "size": f"{self.width}x{self.height}", "seconds": round(self.seconds, 3),
+                "previews": [str(p) for p in self.previews]}
+
+
+def _sample_slots(n_views: int, k: int) -> set[int]:
+    return set(np.unique(np.linspace(0, n_views - 1, min(k, n_views)).round().astype(int)))
+
+
+def generate_scene(cfg: GenerateConfig, out: str | Path, progress: Progress | None = None,
+                   cancel: CancelToken | None = None, *, overwrite: bool = False,
+                   house: House | None = None) -> GenerateResult:
+    """Generate one scene folder at ``out`` (see :mod:`clr3d_core.datagen.writer`).
+
+    An existing non-empty ``out`` is refused (:class:`~clr3d_core.errors.OutputExistsError`)
+    unless ``overwrite``; it is then replaced only once the new scene is complete.
+    ``progress(done, total)`` counts kept views; ``cancel`` is polled between views.
+    ``house`` captures a house built elsewhere instead of ``build_house(level, seed)``
+    (``cfg.seed`` still seeds the agent).
+    """
+    from ..storage import atomic_folder
+    from .agent import Explorer
+    from .config import HouseConfig
+    from .preview import write_previews
+    from .raycast import RaycastRenderer
+    from .writer import SceneWriter
+
+    t0 = time.perf_counter()
+    out = Path(out)
+    n_views = cfg.n_views
+    with atomic_folder(out, overwrite=overwrite) as tmp:
+        report(progress, 0, n_views, "building the house")
+        if house is None:
+            from .house import build_house
+
+            house = build_house(HouseConfig(level=cfg.level, seed=cfg.seed))
+        check(cancel)
+        gt = house.ground_truth
+        renderer = RaycastRenderer(house.mesh, house.face_ids, cfg.shading)
+        explorer = Explorer(house, renderer, cfg.agent, seed=cfg.seed)
+        writer = SceneWriter(tmp, cfg.intrinsics)
+        slots = _sample_slots(n_views, PREVIEW_VIEWS) if cfg.preview else set()
+        samples = []
+        for pose, view in explorer.views(n_views, cfg.intrinsics, cancel):
+            frame = writer.add(view, pose.c2w, pose.capture_point)
+            if frame.index in slots:
+                samples.append((f"#{frame.index} point {pose.capture_point} ({pose.kind})", view))
+            report(progress, len(writer.frames), n_views, "capturing")
+        if not writer.frames:
+            raise SceneError(f"no view of scene {gt.scene_id} passes the depth rule")
+        check(cancel)
+        writer.finish(house)
+        previews: tuple[Path, ...] = ()
+        if cfg.preview:
+            plan, sheet = write_previews(tmp / "preview", gt, explorer.grid, explorer.route(),
+                                         np.array(explorer.points), samples)
+            previews = tuple(out / p.relative_to(tmp) for p in (plan, sheet) if p is not None)
+        check(cancel)
+    seconds = time.perf_counter() - t0
+    log.info("scene %s: %d views in %.1f s", gt.scene_id, len(writer.frames), seconds)
+    return GenerateResult(
+        path=out.absolute(), scene_id=gt.scene_id, level=cfg.level, seed=cfg.seed,
+        frames=len(writer.frames), views=n_views, n_objects=len(gt.objects),
+        n_rooms=len(gt.rooms), triangles=renderer.n_triangles,
+        capture_points=len({f.capture_point for f in writer.frames}),
+        points_visited=len(explorer.points), width=cfg.width,
+        height=cfg.height, seconds=seconds, previews=previews)

@@ -1,0 +1,1 @@
+"""Benchmarks and evaluation tables (``clr3d bench NAME``; see :mod:`.registry`)."""

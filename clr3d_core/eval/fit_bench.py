@@ -1,0 +1,133 @@
+"""``clr3d bench fit SCENE``: the radiance field against Open3D TSDF fusion, side by side.
+
+Both use the same training frames; both are scored on the same held-out frames (every
+``--holdout``-th) and on the frames of held-out capture points: mean PSNR (the TSDF mesh is
+ray-cast with its vertex colours), median depth error, and the Chamfer distance of each mesh
+(the field's marching-cubes iso-surface, the TSDF's zero crossing) to the ground-truth mesh of
+``scene.json``. Nothing is written into the scene folder; ``--out FILE`` saves the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from typing import Any
+
+from .registry import Benchmark, register
+
+log = logging.getLogger(__name__)
+
+
+def _add_arguments(parser: argparse.ArgumentParser) -> None:
+    from ..cli.cmd_fit import add_field_arguments
+
+    add_field_arguments(parser)
+    parser.add_argument("--tsdf-voxel", type=float, default=0.02, metavar="M",
+                        help="voxel size of the TSDF baseline, metres (default 0.02)")
+    parser.add_argument("--out", default=None, metavar="FILE",
+                        help="also write the figures to this JSON file (refused if it exists)")
+
+
+def _round(d: dict) -> dict:
+    return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in d.items()}
+
+
+def _ratio(a, b):
+    if a is None or b is None or b == 0:
+        return None
+    return round(a / b, 3)
+
+
+def _gt_mesh(scene):
+    gt = scene.ground_truth
+    if gt is None or gt.mesh_path is None or not gt.mesh_path.is_file():
+        return None
+    import open3d as o3d
+
+    mesh = o3d.io.read_triangle_mesh(str(gt.mesh_path))
+    import numpy as np
+
+    return np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+
+
+def tsdf_figures(data, split, voxel: float) -> tuple[dict[str, Any], object]:
+    """Fuse the training frames with TSDF, score held-out and novel frames; (figures, mesh)."""
+    from ..field.evaluate import view_metrics
+    from .tsdf_baseline import MeshCaster, TsdfConfig, fuse_tsdf
+
+    t0 = time.perf_counter()
+    mesh = fuse_tsdf(data.subset(split.train), TsdfConfig(voxel_size=voxel))
+    seconds = time.perf_counter() - t0
+    caster = MeshCaster(mesh)
+    h, w = data.hw
+    out: dict[str, Any] = {"seconds": round(seconds, 2), "voxel_size_m": voxel,
+                           "triangles": int(len(mesh.faces))}
+    for name, idx in (("heldout", split.heldout), ("novel", split.novel)):
+        renders = [caster.render(data.K[i], data.c2w[i], h, w) for i in idx]
+        out.update(view_metrics(renders, data, idx).to_dict(name))
+    return out, mesh
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from pathlib import Path
+
+    from ..cli.cmd_fit import peak_rss_mb, prepare, result_figures
+    from ..cli.command import ProgressBar
+    from ..errors import OutputExistsError
+    from ..field import extract_mesh, fit
+    from ..storage import write_json
+    from .surface_metrics import mesh_chamfer
+
+    if args.out is not None and Path(args.out).exists():
+        raise OutputExistsError("already exists; choose another --out", args.out)
+    scene, data, split, cfg = prepare(args)
+    with ProgressBar("fit", enabled=True) as bar:
+        res = fit(data, cfg, split, progress=bar, rgb_only=args.rgb_only, device=args.device)
+    field_fig = result_figures(res)
+    gt = _gt_mesh(scene)
+    field_mesh = extract_mesh(res.field)
+    if gt is not None:
+        field_fig.update(_round(mesh_chamfer(field_mesh.vertices, field_mesh.faces, *gt)))
+    result: dict[str, Any] = {"scene": str(scene.root), "frames": data.n,
+                              "size": f"{data.hw[1]}x{data.hw[0]}", "preset": args.preset,
+                              "field": field_fig, "tsdf": None, "ratios": None}
+    if data.has_depth:
+        tsdf_fig, tsdf_mesh = tsdf_figures(data, split, args.tsdf_voxel)
+        if gt is not None:
+            tsdf_fig.update(_round(mesh_chamfer(tsdf_mesh.vertices, tsdf_mesh.faces, *gt)))
+        result["tsdf"] = tsdf_fig
+        f, t = field_fig, tsdf_fig
+        result["ratios"] = {
+            "seconds_field_over_tsdf": _ratio(f["seconds"], t["seconds"]),
+            "psnr_heldout_gain_db": (None if None in (f["psnr_heldout"], t["psnr_heldout"])
+                                     else round(f["psnr_heldout"] - t["psnr_heldout"], 3)),
+            "psnr_novel_gain_db": (None if None in (f["psnr_novel"], t["psnr_novel"])
+                                   else round(f["psnr_novel"] - t["psnr_novel"], 3)),
+            "depth_err_field_over_tsdf": _ratio(f["depth_err_median_m"], t["depth_err_median_m"]),
+            "chamfer_field_over_tsdf": _ratio(f.get("chamfer_m"), t.get("chamfer_m")),
+        }
+    result["peak_rss_mb"] = peak_rss_mb()
+    if args.out is not None:
+        write_json(args.out, result)
+    return result
+
+
+def describe(r: dict[str, Any]) -> str:
+    keys = ("seconds", "psnr_heldout", "depth_err_median_m", "psnr_novel", "depth_err_novel_m",
+            "chamfer_m")
+    lines = [f"fit benchmark on {r['scene']} ({r['frames']} frames {r['size']}, preset "
+             f"{r['preset']}, peak memory {r['peak_rss_mb']} MiB)",
+             f"  {'':22s}{'field':>12s}{'tsdf':>12s}"]
+    tsdf = r["tsdf"] or {}
+    for k in keys:
+        lines.append(f"  {k:22s}{str(r['field'].get(k)):>12s}{str(tsdf.get(k)):>12s}")
+    for k, v in (r["ratios"] or {}).items():
+        lines.append(f"  {k}: {v}")
+    return "\n".join(lines)
+
+
+BENCHMARK = register(Benchmark(
+    name="fit", help="fit the radiance field and run Open3D TSDF fusion on the same frames; "
+                     "print seconds, held-out PSNR, depth error and Chamfer for both",
+    add_arguments=_add_arguments, run=run, describe=describe))

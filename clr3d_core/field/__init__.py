@@ -1,0 +1,23 @@
+"""The voxel radiance field (DVGO-style density + colour grids), fitted to posed frames.
+
+Modules: :mod:`.grid` (grid geometry, conventions, fused trilinear lookup), :mod:`.config`
+(``FieldConfig`` and the presets), :mod:`.frames` (in-memory frames, rays, bounds), :mod:`.model`
+(the field), :mod:`.render` (samplers and compositing), :mod:`.views` (whole cameras),
+:mod:`.depth_init`, :mod:`.fit`, :mod:`.checkpoint`, :mod:`.mesh`, :mod:`.evaluate`.
+
+torch and open3d are imported inside the functions that need them.
+"""
+
+from .checkpoint import checkpoint_path, load_checkpoint, save_checkpoint
+from .config import PRESETS, FieldConfig, preset
+from .fit import FieldResult, fit
+from .frames import FrameData, Split, frame_data_from_scene, split_frames
+from .grid import GridGeometry
+from .mesh import extract_mesh
+from .views import CameraImages, SurfaceGuide, render_camera
+
+__all__ = [
+    "CameraImages", "FieldConfig", "FieldResult", "FrameData", "GridGeometry", "PRESETS",
+    "Split", "SurfaceGuide", "checkpoint_path", "extract_mesh", "fit", "frame_data_from_scene",
+    "load_checkpoint", "preset", "render_camera", "save_checkpoint", "split_frames",
+]

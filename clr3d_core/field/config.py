@@ -1,0 +1,108 @@
+"""The field's configuration and its named presets (the one place presets live)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from ..errors import InputError
+
+
+def _f(default, help: str):
+    return field(default=default, metadata={"help": help})
+
+
+@dataclass(frozen=True)
+class FieldConfig:
+    """How a voxel radiance field is built and fitted (DVGO-style, see :mod:`clr3d_core.field`)."""
+
+    voxel_size: float = _f(0.04, "final node spacing of the density/colour grids, metres")
+    coarse_levels: int = _f(0, "coarse-to-fine: start with voxels 2**levels larger and halve the "
+                                "spacing (progressive scaling) at the steps in upsample_at")
+    upsample_at: tuple[int, ...] = _f((), "steps at which the grids are upsampled (one per level)")
+    colour_mode: str = _f("rgb", "'rgb': a direct RGB grid; 'mlp': a low-dim feature grid decoded "
+                                 "by a small MLP with the view direction (DVGO's fine stage)")
+    colour_dim: int = _f(12, "channels of the low-dim colour grid ('mlp' mode)")
+    mlp_width: int = _f(64, "hidden width of the colour MLP ('mlp' mode)")
+    alpha_init: float = _f(1e-2, "alpha of one voxel-length step at initialisation (DVGO's "
+                                 "alpha_init, sets the softplus shift)")
+    iterations: int = _f(600, "photometric optimisation steps")
+    rays_per_step: int = _f(8192, "rays in each optimisation step")
+    lr_density: float = _f(0.1, "Adam learning rate of the density grid")
+    lr_colour: float = _f(0.1, "Adam learning rate of the colour grid")
+    lr_mlp: float = _f(1e-3, "Adam learning rate of the colour MLP")
+    lr_decay: float = _f(0.1, "learning-rate factor reached at the last step (exponential decay)")
+    tv_weight: float = _f(1e-5, "weight of the total-variation loss on density and colour")
+    tv_every: int = _f(4, "compute the total-variation loss every this many steps")
+    depth_weight: float = _f(0.05, "weight of the L1 loss on rendered depth (depth-guided only)")
+    band: float = _f(0.15, "half-width of the sampling band around the observed/extracted "
+                           "surface, metres")
+    band_samples: int = _f(24, "samples per ray inside the surface band")
+    step_ratio: float = _f(0.5, "whole-ray marching step in voxels (RGB-only and fallback)")
+    near: float = _f(0.1, "near plane of whole-ray marching, metres")
+    far: float = _f(6.0, "far plane of whole-ray marching and of camera-frustum bounds, metres")
+    fast_alpha_threshold: float = _f(1e-4, "low-alpha skipping: samples whose rendering weight is "
+                                           "below this skip the colour lookup")
+    occupancy_threshold: float = _f(1e-3, "a voxel is occupied when its one-voxel alpha exceeds "
+                                          "this; empty space is skipped by marching")
+    occupancy_every: int = _f(100, "refresh the occupancy mask every this many steps")
+    init_truncation: float = _f(0.12, "depth-guided init: truncation of the averaged projected "
+                                      "signed distances, metres")
+    init_max_frames: int = _f(48, "depth-guided init: at most this many frames (evenly spread) "
+                                   "are fused")
+    bounds_margin: float = _f(0.1, "margin added around the depth/camera bounds, metres")
+    background: float = _f(0.0, "grey level composited behind the last sample")
+    checkpoint_every: int = _f(200, "write a checkpoint every this many steps (and at the end)")
+    seed: int = _f(0, "random seed of ray sampling")
+
+    def __post_init__(self) -> None:
+        if self.colour_mode not in ("rgb", "mlp"):
+            raise InputError(f"colour_mode must be 'rgb' or 'mlp', not {self.colour_mode!r}")
+        if self.voxel_size <= 0 or self.iterations < 0 or self.rays_per_step < 1:
+            raise InputError("voxel_size must be > 0, iterations >= 0, rays_per_step >= 1")
+        if len(self.upsample_at) != self.coarse_levels:
+            raise InputError(f"upsample_at needs one step per coarse level ({self.coarse_levels}), "
+                             f"got {self.upsample_at}")
+
+    def replace(self, **changes) -> "FieldConfig":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["upsample_at"] = list(self.upsample_at)
+        return d
+
+    @staticmethod
+    def from_dict(d: dict) -> "FieldConfig":
+        names = {f.name for f in dataclasses.fields(FieldConfig)}
+        kwargs = {k: v for k, v in d.items() if k in names}
+        if "upsample_at" in kwargs:
+            kwargs["upsample_at"] = tuple(int(s) for s in kwargs["upsample_at"])
+        return FieldConfig(**kwargs)
+
+
+# Named presets. Each is (depth-guided config, RGB-only config): the RGB-only path has no depth
+# to initialise from, so it starts coarse, marches whole rays and needs many more steps.
+PRESETS: dict[str, tuple[FieldConfig, FieldConfig]] = {
+    "fast": (
+        FieldConfig(voxel_size=0.04, iterations=500, rays_per_step=8192),
+        FieldConfig(voxel_size=0.05, coarse_levels=1, upsample_at=(1500,), colour_mode="rgb",
+                    occupancy_threshold=1e-4,
+                    iterations=4000, rays_per_step=4096, alpha_init=1e-3, tv_weight=1e-4,
+                    lr_decay=0.1, occupancy_every=250),
+    ),
+    "quality": (
+        FieldConfig(voxel_size=0.025, iterations=2000, rays_per_step=8192, colour_mode="mlp"),
+        FieldConfig(voxel_size=0.04, coarse_levels=1, upsample_at=(3000,), colour_mode="mlp",
+                    occupancy_threshold=1e-4,
+                    iterations=10000, rays_per_step=4096, alpha_init=1e-3, tv_weight=1e-4,
+                    occupancy_every=250),
+    ),
+}
+
+
+def preset(name: str, rgb_only: bool = False) -> FieldConfig:
+    """The named preset ("fast" or "quality") for the depth-guided or the RGB-only path."""
+    if name not in PRESETS:
+        raise InputError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
+    return PRESETS[name][1 if rgb_only else 0]

@@ -1,0 +1,236 @@
+"""Run a program on a scene view: the answer, a trace of every step, what to highlight.
+
+:func:`execute` type-checks the program, then evaluates its steps in order with the operators of
+:mod:`clr3d_core.reason.operators` on a :class:`~clr3d_core.reason.sceneview.SceneView`, using a
+relation back-end chosen by name (:mod:`clr3d_core.reason.relations`).
+
+**Ambiguity control.** With ``require_margin=m`` (metres) and a metric back-end (geometric),
+every relation decision, comparative and superlative must be clear by at least ``m``: a relation
+score within ``m`` of its threshold, or a winner whose measure beats the runner-up by less than
+``m``, raises :class:`AmbiguousError`. ``m`` may be a mapping from relation name to margin with
+a ``"default"`` entry (contact relations such as on_top_of live on a centimetre scale, distances
+on a decimetre one). The question generator uses this so that it only asks questions whose
+answers are unambiguous under the definitions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ..errors import Clr3dError
+from .operators import OPERATORS, Output
+from .program import Program
+from .relations import RelationBackend, box_size, get_relation_backend, lateral_offset
+from .sceneview import Instance, Room, SceneView, normalize_concept
+
+
+class ExecutionError(Clr3dError):
+    """A program cannot be answered on this scene (e.g. "the chair" when there are three)."""
+
+
+class AmbiguousError(ExecutionError):
+    """A decision in the program is too close to a threshold (see ``require_margin``)."""
+
+
+@dataclass(frozen=True)
+class TraceStep:
+    """One executed step: ``value`` is JSON-serialisable, ``summary`` is for people."""
+
+    index: int
+    op: str
+    args: tuple[str, ...]
+    inputs: tuple[int, ...]
+    type: str
+    value: Any
+    summary: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "op": self.op, "args": list(self.args),
+                "inputs": list(self.inputs), "type": self.type, "value": self.value,
+                "summary": self.summary}
+
+
+@dataclass(frozen=True)
+class ExecutionResult:
+    """answer: one word ("yes"/"no", a number, a concept); highlight: instance ids; rooms: ids.
+
+    margin: the smallest decision margin met (metres; inf when no metric decision was made).
+    """
+
+    answer: str
+    trace: tuple[TraceStep, ...]
+    highlight: tuple[int, ...]
+    rooms: tuple[int, ...]
+    margin: float = math.inf
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"answer": self.answer, "highlight": list(self.highlight),
+                "rooms": list(self.rooms), "trace": [t.to_dict() for t in self.trace]}
+
+
+class ExecutionContext:
+    """What operators see: the scene view, the relation back-end, margin bookkeeping."""
+
+    def __init__(self, view: SceneView, backend: RelationBackend,
+                 require_margin: "float | Mapping[str, float] | None") -> None:
+        self.view = view
+        self.backend = backend
+        self.require_margin = require_margin
+        self.margin = math.inf
+        self._inst: dict[int, Instance] = {i.id: i for i in view.instances()}
+        self._rooms: dict[int, Room] = {r.id: r for r in view.rooms()}
+        self.all_objects = tuple(sorted(self._inst))
+        self.all_rooms = tuple(sorted(self._rooms))
+        self._match_cache: dict[tuple[int, str], bool] = {}
+        self.input_types: tuple[str, ...] = ()
+
+    def error(self, message: str) -> ExecutionError:
+        return ExecutionError(message)
+
+    def instance(self, i: int) -> Instance:
+        return self._inst[i]
+
+    def room(self, r: int) -> Room:
+        if r not in self._rooms:
+            raise ExecutionError(f"instance is in room {r}, which the scene does not have")
+        return self._rooms[r]
+
+    def matches(self, i: int, concept: str) -> bool:
+        key = (i, normalize_concept(concept))
+        if key not in self._match_cache:
+            self._match_cache[key] = bool(self.view.matches(self._inst[i], key[1]))
+        return self._match_cache[key]
+
+    def room_matches(self, r: int, room_type: str) -> bool:
+        return bool(self.view.room_matches(self._rooms[r], normalize_concept(room_type)))
+
+    def single(self, ids: tuple[int, ...]) -> int:
+        if len(ids) != 1:
+            labels = sorted({self._inst[i].label for i in ids})
+            what = f"{len(ids)} ({', '.join(labels)})" if ids else "none"
+            raise ExecutionError(f"the question refers to one object, but the scene has {what}")
+        return ids[0]
+
+    def size(self, i: int) -> float:
+        return box_size(self._inst[i])
+
+    def note_margin(self, margin: float, relation: str = "default") -> None:
+        """Record a decision margin (metres); enforce ``require_margin`` when set."""
+        if not self.backend.metric:
+            return
+        self.margin = min(self.margin, margin)
+        need = self.require_margin
+        if isinstance(need, Mapping):
+            need = need.get(relation, need.get("default"))
+        if need is not None and margin < need:
+            raise AmbiguousError(f"a {relation} decision is within {margin:.3f} m of its "
+                                 f"threshold (required margin {need} m)")
+
+    def related(self, relation: str, pool: tuple[int, ...],
+                anchors: tuple[int, ...]) -> tuple[int, ...]:
+        """Members of ``pool`` (anchors excluded) for which ``relation`` holds."""
+        anchor_inst = tuple(self._inst[a] for a in anchors)
+        hits = []
+        for i in pool:
+            if i in anchors:
+                continue
+            s = float(self.backend.score(relation, self._inst[i], anchor_inst))
+            self.note_margin(abs(s), relation)
+            if s > 0:
+                hits.append(i)
+        return tuple(hits)
+
+    def most(self, relation: str, pool: tuple[int, ...], anchors: tuple[int, ...],
+             superlative: bool = False) -> int:
+        """The member of ``pool`` with the largest measure (anchors are never candidates)."""
+        anchor_inst = tuple(self._inst[a] for a in anchors)
+        cands = [i for i in pool if i not in anchors]
+        if superlative and relation in ("left", "right"):
+            front = []
+            for i in cands:
+                forward = lateral_offset(self._inst[i], *anchor_inst)[1]
+                self.note_margin(abs(forward))
+                if forward > 0:
+                    front.append(i)
+            cands = front
+        if not cands:
+            raise ExecutionError(f"nothing to compare for {relation!r}")
+        scored = sorted(((float(self.backend.measure(relation, self._inst[i], anchor_inst)), i)
+                         for i in cands), reverse=True)
+        if len(scored) > 1:
+            self.note_margin(scored[0][0] - scored[1][0])
+        return scored[0][1]
+
+
+def _summary(kind: str, value: Any, ctx: ExecutionContext) -> tuple[Any, str]:
+    if kind == "objects":
+        labels = [ctx.instance(i).label for i in value]
+        return list(value), f"{len(value)} object(s)" + (f": {', '.join(labels)}" if labels else "")
+    if kind == "object":
+        return value, f"object {value} ({ctx.instance(value).label})"
+    if kind == "rooms":
+        return list(value), f"{len(value)} room(s)" + (
+            f": {', '.join(ctx.room(r).type for r in value)}" if value else "")
+    if kind == "bool":
+        return bool(value), "yes" if value else "no"
+    return value, str(value)
+
+
+def answer_text(kind: str, value: Any) -> str:
+    """The one-word answer of a final value."""
+    if kind == "bool":
+        return "yes" if value else "no"
+    return str(value)
+
+
+def execute(program: Program, view: SceneView, relations: "str | RelationBackend" = "geometric",
+            require_margin: "float | Mapping[str, float] | None" = None) -> ExecutionResult:
+    """Run ``program`` on ``view``.
+
+    Parameters
+    ----------
+    program : a :class:`Program`; it is validated first (:class:`ProgramError` if malformed).
+    view : the scene (ground truth through :class:`GroundTruthView`, or a grounded scene).
+    relations : the relation back-end, by registered name or as an object.
+    require_margin : see the module docstring (ambiguity control); None disables it.
+
+    Raises
+    ------
+    ExecutionError : the program cannot be answered here (no or several objects where one is
+        meant); AmbiguousError with ``require_margin``.
+    """
+    types = program.validate()
+    ctx = ExecutionContext(view, get_relation_backend(relations), require_margin)
+    outs: list[Output] = []
+    trace: list[TraceStep] = []
+    for i, step in enumerate(program.steps):
+        ctx.input_types = tuple(types[j] for j in step.inputs)
+        out = OPERATORS[step.op].fn(ctx, tuple(outs[j].value for j in step.inputs), step.args)
+        outs.append(out)
+        value, summary = _summary(types[i], out.value, ctx)
+        trace.append(TraceStep(i, step.op, step.args, step.inputs, types[i], value, summary))
+
+    objects: set[int] = set()
+    rooms: set[int] = set()
+
+    def collect(i: int) -> None:
+        out = outs[i]
+        if out.objects is not None or out.rooms is not None:
+            objects.update(out.objects or ())
+            rooms.update(out.rooms or ())
+        elif types[i] == "object":
+            objects.add(out.value)
+        elif types[i] == "objects":
+            objects.update(out.value)
+        elif types[i] == "rooms":
+            rooms.update(out.value)
+        else:
+            for j in program.steps[i].inputs:
+                collect(j)
+
+    collect(len(outs) - 1)
+    return ExecutionResult(answer_text(types[-1], outs[-1].value), tuple(trace),
+                           tuple(sorted(objects)), tuple(sorted(rooms)), ctx.margin)

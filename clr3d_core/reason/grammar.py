@@ -1,0 +1,407 @@
+"""The grammar (rule) parser: an English question -> a :class:`~clr3d_core.reason.program.Program`.
+
+It reads every question template and many other wordings. After normalisation (lower case,
+contractions expanded, polite prefixes such as "can you tell me" and trailing "in the room"
+dropped) a question is an optional **viewpoint** ("viewing T from V, ...", "looking at T from V,
+...", "if you stand at V and look at T, ...", "from V looking at T, ...", or "..., when viewing T
+from V"), needed by left and right, and one **sentence**, tried in this order:
+
+1. which-of-two comparisons: "which is closer to C, A or B", "which of A and B is larger",
+   "is A or B farther from C", "between A and B, which is more to the left";
+2. size comparisons: "is A larger / smaller than B";
+3. count comparisons: "are there more / fewer X than Y", "... X in the room with Z than in the
+   other rooms", "... X in the kitchen than in the bedroom", "is the number of X greater than
+   the number of Y", "do X outnumber Y";
+4. room questions: "how many rooms have (no) X", "how many rooms have both X and Y", "in how many
+   rooms is there X", "is there a room with X", "what type of room is X in", "is there a kitchen";
+5. superlatives: "what is the closest object to X", "which object is farthest from X", "what is
+   the largest object (in the kitchen)", "what is the leftmost object";
+6. queries: "what is on top of X", "what is the object inside X";
+7. counts: "how many X (are) REL Y", "how many X does the kitchen have";
+8. existence: "is there X REL Y", "are there any X", "is the X REL Y", "is the X large",
+   "does the room with Y have X".
+
+Noun phrases are in :mod:`clr3d_core.reason.phrases`. A question outside the grammar raises
+:class:`~clr3d_core.reason.phrases.ParseError` with examples of what can be asked.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+
+from .builder import ProgramBuilder
+from .lexicon import (COMPARATIVE_PHRASES, GENERIC_NOUNS, SIZE_WORDS, SUPERLATIVE_PHRASES,
+                      singularize)
+from .phrases import (NP, WHOLE_SCENE_NOUNS, ParseContext, ParseError, alternation, anchors_for,
+                      normalize, obj, objects, parse_np, room_type_of, strip_suffixes)
+from .program import Program, ProgramError
+
+_COMP = {p: r for r, ps in COMPARATIVE_PHRASES.items() for p in ps}
+_SUP = {p: r for r, ps in SUPERLATIVE_PHRASES.items() for p in ps}
+_COMP_RE = alternation(_COMP)
+_SUP_RE = alternation(_SUP)
+_GEN = r"(?:(?:object|thing|item|one|furniture|piece of furniture)s? )"
+
+_VIEW_PATTERNS = [re.compile(p) for p in (
+    r"^(?:when |if |while )?(?:you are |you're |i am )?(?:viewing|looking at|facing|view|"
+    r"seeing|watching|observing) (?P<t>.+?) from (?P<v>.+?) , (?P<rest>.+)$",
+    r"^(?:when |if |while )?(?:viewing|looking at|facing) (?P<t>.+?) from (?P<v>.+?) "
+    r"(?P<rest>(?:is|are|how|what|which|do|does|can|there)\b.*)$",
+    r"^(?:if|when) (?:you|i|one|a person) (?:stand|stands|are standing|am standing|is standing|"
+    r"sit|sits|are sitting|am sitting|are|am|is|were|was) (?:at|by|on|next to|near|beside|in "
+    r"front of) (?P<v>.+?) (?:and |, )?(?:look|looks|looking|face|faces|facing|looked) (?:at |"
+    r"towards |toward |to )?(?P<t>.+?) , (?P<rest>.+)$",
+    r"^(?:standing|sitting|from) (?:at |by |on |next to |near |beside )?(?P<v>.+?) (?:and |, )?"
+    r"(?:looking|facing|looking straight) (?:at|towards|toward) (?P<t>.+?) , (?P<rest>.+)$",
+    r"^from (?:the viewpoint of |the perspective of |the position of |the point of view of )?"
+    r"(?P<v>.+?) (?:, )?(?:looking|facing|towards|toward|looking towards) (?:at |towards "
+    r"|toward )?(?P<t>.+?) , (?P<rest>.+)$",
+    r"^(?P<rest>.+?) (?:, )?(?:when|if|while) (?:viewing|looking at|facing|you view|you look "
+    r"at|you face|viewed) (?P<t>.+?) from (?P<v>.+)$",
+    r"^(?P<rest>.+?) (?:, )?(?:viewing|looking at|seen|viewed|as seen) (?P<t>.+?) from "
+    r"(?P<v>.+)$",
+)]
+
+
+def _answer(c: ParseContext, node: int) -> Program:
+    return c.b.build(node)
+
+
+# 1. which of two -------------------------------------------------------------------------------
+
+def _which_of_two(s: str, c: ParseContext) -> Program | None:
+    pats = (
+        rf"^(?:which|what) {_GEN}?(?:is|lies|sits|stands|appears|seems|one is) (?:the )?"
+        rf"(?P<cmp>{_COMP_RE})(?P<anc>(?: .+?)?) , (?P<a>.+?) or (?P<b>.+)$",
+        rf"^(?:which|what) (?:one )?of (?:the two |these |the objects |the following )?"
+        rf"(?:, )?(?P<a>.+?) (?:and|or) (?P<b>.+?) (?:, )?(?:is|lies|sits|stands|appears) "
+        rf"(?:the )?(?P<cmp>{_COMP_RE})(?P<anc>(?: .+)?)$",
+        rf"^is (?P<a>.+?) or (?P<b>.+?) (?P<cmp>{_COMP_RE})(?P<anc>(?: .+)?)$",
+        rf"^between (?P<a>.+?) and (?P<b>.+?) , (?:which|what) {_GEN}?is (?:the )?"
+        rf"(?P<cmp>{_COMP_RE})(?P<anc>(?: .+)?)$",
+        rf"^(?P<a>(?:the|a) .+?) or (?P<b>(?:the|a) .+?) , (?:which|what) {_GEN}?is (?:the )?"
+        rf"(?P<cmp>{_COMP_RE})(?P<anc>(?: .+)?)$",
+    )
+    for p in pats:
+        m = re.match(p, s)
+        if m:
+            rel = _COMP[m.group("cmp")]
+            a, b = obj(c, parse_np(m.group("a"), c.q)), obj(c, parse_np(m.group("b"), c.q))
+            anchors = anchors_for(c, rel, m.group("anc"))
+            return _answer(c, c.b.query(c.b.more(rel, a, b, anchors)))
+    return None
+
+
+# 2. object sizes -------------------------------------------------------------------------------
+
+def _size_compare(s: str, c: ParseContext) -> Program | None:
+    m = re.match(r"^(?:is|are) (?P<a>(?:the|a|an|this|that) .+?) (?P<cmp>larger|bigger|greater|"
+                 r"smaller|tinier|littler) (?:in size )?than (?P<b>.+)$", s)
+    if not m:
+        return None
+    a, b = obj(c, parse_np(m.group("a"), c.q)), obj(c, parse_np(m.group("b"), c.q))
+    larger = m.group("cmp") in ("larger", "bigger", "greater")
+    return _answer(c, (c.b.larger if larger else c.b.smaller)(a, b))
+
+
+# 3. count comparisons --------------------------------------------------------------------------
+
+_MORE = {"more": True, "fewer": False, "less": False, "greater": True, "larger": True,
+         "higher": True, "bigger": True, "smaller": False, "lower": False}
+
+
+def _other_np(first: NP, text: str, c: ParseContext) -> NP:
+    """The second side of "more X in R than in R2": the same objects in other rooms."""
+    t = re.sub(r"^there (?:are|is) ", "", text)
+    t = re.sub(r"^(?:the number of|the amount of|the count of|the total of) ", "", t)
+    if t.startswith("in ") or t == "elsewhere":
+        second = parse_np(f"{first.concept or 'object'} {t}", c.q)
+        second.size = first.size
+        if second.room == ("other", None):
+            if first.room is None or first.room[0] != "has":
+                raise ParseError(c.q, "'the other rooms' needs 'in the room with ...' first")
+            second.room = ("lacks", first.room[1])
+        return second
+    return parse_np(t, c.q)
+
+
+def _count_compare(s: str, c: ParseContext) -> Program | None:
+    pats = (
+        r"^(?:are there|do you see|can you see|is there|does the (?:scene|house|room) "
+        r"(?:have|contain)|do we have|are|does it have|have we got|can you find) "
+        r"(?P<cmp>more|fewer|less) (?P<a>.+?) than (?P<b>.+)$",
+        r"^is the (?:number|count|amount|total) of (?P<a>.+?) (?P<cmp>greater|larger|higher|"
+        r"bigger|smaller|lower|less) than (?P<b>.+)$",
+        r"^do (?P<a>.+?) (?P<cmp>outnumber) (?P<b>.+)$",
+        r"^are (?:the )?(?P<a>.+?) (?P<cmp>more|less|fewer) numerous than (?P<b>.+)$",
+        r"^are there (?P<cmp>more|fewer|less) of (?P<a>.+?) than (?:of )?(?P<b>.+)$",
+    )
+    m = re.match(r"^(?:does|do) (?P<r1>.+?) (?:have|contain|hold|include) (?P<cmp>more|fewer|"
+                 r"less) (?P<a>.+?) than (?P<r2>.+?)(?: does| has| do| have)?$", s)
+    if m and m.group("r1") not in WHOLE_SCENE_NOUNS:
+        a = m.group("a")
+        first = parse_np(f"{a} in {m.group('r1')}", c.q)
+        second = parse_np(f"{a} in {re.sub(r'^in ', '', m.group('r2'))}", c.q)
+        x, y = c.b.count(objects(c, first)), c.b.count(objects(c, second))
+        return _answer(c, (c.b.larger if _MORE[m.group("cmp")] else c.b.smaller)(x, y))
+    for p in pats:
+        m = re.match(p, s)
+        if m:
+            first = parse_np(m.group("a"), c.q)
+            second = _other_np(first, m.group("b"), c)
+            larger = _MORE.get(m.group("cmp"), True)
+            x, y = c.b.count(objects(c, first)), c.b.count(objects(c, second))
+            return _answer(c, (c.b.larger if larger else c.b.smaller)(x, y))
+    return None
+
+
+# 4. rooms ---------------------------------------------------------------------------------------
+
+def _concept(text: str, c: ParseContext) -> str:
+    t = re.sub(r"^(?:a|an|any|some|the|at least one|one or more) ", "", text.strip())
+    t = re.sub(r" (?:in it|in them|inside|in there|present)$", "", t)
+    if not t or t in GENERIC_NOUNS:
+        raise ParseError(c.q, "say which kind of object")
+    return singularize(t)
+
+
+def _has_list(text: str, c: ParseContext) -> list[tuple[str, str]]:
+    """"both a bed and a tv" / "no beds" -> [(concept, mode)]."""
+    t = re.sub(r"^both ", "", text)
+    mode = "has"
+    m = re.match(r"^(?:no|not any|not a|not an|zero|none of the) (.+)$", t)
+    if m:
+        t, mode = m.group(1), "lacks"
+    parts = re.split(r" and (?:also )?| as well as | plus ", t)
+    return [(_concept(p, c), mode) for p in parts]
+
+
+def _rooms_sentence(s: str, c: ParseContext) -> Program | None:
+    m = re.match(r"^(?:how many|what number of|the number of|count the|count)(?: of the)? rooms "
+                 r"(?:are "
+                 r"there )?(?:that |which )?(?P<neg>do not |does not |have no |lack |lacks "
+                 r"|are without |without |contain no |with no |have not got )?(?:have got "
+                 r"|have |has |contain |contains |with |include |includes |hold |holds "
+                 r"|feature |features |containing |having |there are with )?(?P<a>.+)$", s)
+    if m is None:
+        m = re.match(r"^in how many rooms (?:is there|are there|can you find|do you see|can i "
+                     r"find|can one find|is|are|do we have|do you find) (?P<a>.+?)(?: found| "
+                     r"present| located)?$", s)
+        neg = None
+    else:
+        neg = m.group("neg")
+    if m is not None:
+        items = _has_list(m.group("a"), c)
+        if neg:
+            items = [(k, "lacks") for k, _ in items]
+        node = None
+        for concept, mode in items:
+            node = c.b.rooms(concept, mode, within=node)
+        return _answer(c, c.b.count_rooms(node))
+    m = re.match(r"^(?:is there|are there|does the house have|do you see|is there any|does "
+                 r"the scene have|can you find) (?:a |any )?rooms? (?:with|that has|that have"
+                 r"|containing|which has|that contains|where there is|where there are|having"
+                 r"|holding|which contains) (?P<a>.+)$", s)
+    if m:
+        node = None
+        for concept, mode in _has_list(m.group("a"), c):
+            node = c.b.rooms(concept, mode, within=node)
+        return _answer(c, c.b.exist_rooms(node))
+    pats = (r"^(?:what|which) (?:type of |kind of |sort of )?room (?:is|are) (?P<a>.+?) (?:in|"
+            r"located in|placed in|found in|standing in|kept in)$",
+            r"^(?:what|which) (?:type of |kind of |sort of )?room (?:has|contains|holds|"
+            r"includes) (?P<a>.+?)(?: in it)?$",
+            r"^in (?:what|which) (?:type of |kind of |sort of )?room (?:is|are|can you find|"
+            r"do you find|will i find) (?P<a>.+?)(?: located| placed| found| standing)?$",
+            r"^(?:what|which) is the (?:type|kind) of (?:the )?room (?:that has|with|containing|"
+            r"where there is|of) (?P<a>.+)$",
+            r"^where is (?P<a>.+?)(?: located| placed| found)?$",
+            r"^(?:what|which) (?:type of |kind of )?room (?:is|are) (?P<a>.+)$")
+    for p in pats:
+        m = re.match(p, s)
+        if m:
+            return _answer(c, c.b.query(obj(c, parse_np(m.group("a"), c.q)), "room_type"))
+    return None
+
+
+# 5. superlatives ---------------------------------------------------------------------------------
+
+def _superlative(s: str, c: ParseContext) -> Program | None:
+    m = re.match(r"^(?:what|which|name|identify|tell me)(?: object| thing| item| one)?"
+                 r"(?: is| are| lies| sits| stands)? (?P<rest>.+)$", s)
+    if not m:
+        return None
+    wm = re.match(rf"^(?:what|which) {_GEN}(?P<where>in .+?) is (?:the )?(?P<sup>{_SUP_RE})$", s)
+    if wm and _SUP[wm.group("sup")] in ("large", "small"):
+        within = objects(c, parse_np(f"object {wm.group('where')}", c.q))
+        return _answer(c, c.b.query(c.b.most(_SUP[wm.group("sup")], (), within)))
+    rest = " " + m.group("rest") + " "
+    sm = re.search(rf" (?:the )?(?:{_GEN})?(?:that is |which is |located )?(?P<sup>{_SUP_RE})"
+                   rf" ", rest)
+    if not sm:
+        return None
+    before = rest[:sm.start()].strip()
+    if before not in ("", "the", "the object", "the thing", "the item", "object", "thing",
+                      "item", "the one"):
+        return None
+    rel = _SUP[sm.group("sup")]
+    after = rest[sm.end():].strip()
+    after = re.sub(rf"^{_GEN}", "", after + " ").strip()
+    after = re.sub(r"^(?:of all|in the whole scene|of them all|overall|among all objects)$",
+                   "", after)
+    within = None
+    if rel in ("large", "small"):
+        if after.startswith("in "):
+            np = parse_np(f"object {after}", c.q)
+            within = objects(c, np)
+        elif after:
+            return None
+        anchors = ()
+    elif rel in ("left", "right"):
+        if after:
+            return None
+        anchors = anchors_for(c, rel, "")
+    else:
+        if not after:
+            raise ParseError(c.q, f"'{sm.group('sup')}' needs an object: '... to the sofa'")
+        anchors = anchors_for(c, rel, after)
+    return _answer(c, c.b.query(c.b.most(rel, anchors, within)))
+
+
+# 6. queries ---------------------------------------------------------------------------------------
+
+_QUERY_LEAD = re.compile(
+    r"^(?:what|which)(?: kind of| type of| sort of)?(?: object| thing| item)?(?: is| are|"
+    r" can be found| can you see| do you see| can i see| lies| sits| stands| rests| is there|"
+    r" do we have| has been placed| was placed| could be| would be)? (?P<rest>.+)$|"
+    r"^(?:what is the name of|name|identify|what do you call|what is the category of|"
+    r"what category is) (?P<rest2>.+)$")
+
+
+def _query(s: str, c: ParseContext) -> Program | None:
+    m = _QUERY_LEAD.match(s)
+    if not m:
+        return None
+    rest = m.group("rest") or m.group("rest2")
+    rest = re.sub(r" (?:is|are)$", "", rest)
+    np = parse_np(rest, c.q)
+    return _answer(c, c.b.query(obj(c, np)))
+
+
+# 7. counts ----------------------------------------------------------------------------------------
+
+_COUNT_LEAD = re.compile(r"^(?:how many|what number of|what is the number of|the number of|"
+                         r"(?:(?:could|can|would|will) you )?(?:count the|count all the|"
+                         r"count all|count)|what is the count of|"
+                         r"number of|what is the total number of|give me the number of|"
+                         r"find the number of|what is the amount of|how much) (?P<rest>.+)$")
+_COUNT_FILLERS = ("are there", "is there", "do you see", "can you see", "can be seen",
+                  "can you find", "can you count", "do you count", "do we have", "can i see",
+                  "are visible", "are present", "exist", "there are", "there is", "are",
+                  "is", "in total", "altogether", "you can see", "can be found", "are found",
+                  "are located", "are placed", "are sitting", "are standing", "are lying",
+                  "are kept", "are stored")
+
+
+def _count(s: str, c: ParseContext) -> Program | None:
+    m = _COUNT_LEAD.match(s)
+    if not m:
+        return None
+    rest = m.group("rest")
+    hm = re.match(r"^(?P<a>.+?) (?:does|do) (?P<r>(?:the|this) .+?) (?:have|contain|hold|"
+                  r"include|have in it|have on it|have on top)(?P<on> on (?:it|top))?$", rest)
+    if hm:
+        word = "on top of" if hm.group("on") else "in"
+        rest = f"{hm.group('a')} {word} {hm.group('r')}"
+    for f in sorted(_COUNT_FILLERS, key=len, reverse=True):
+        rest = re.sub(rf"(?:^| ){re.escape(f)}(?= |$)", "", rest)
+    rest = strip_suffixes(rest.strip())
+    return _answer(c, c.b.count(objects(c, parse_np(rest, c.q))))
+
+
+# 8. existence -------------------------------------------------------------------------------------
+
+_EXIST_LEAD = re.compile(
+    r"^(?:is there|are there|is there any|are there any|do you see|can you see|can you find|"
+    r"can i find|could you find|does there exist|do we have|have you seen|is there at least|"
+    r"does the (?:scene|room|house) (?:have|contain|include)|do you notice|can you spot|"
+    r"do you spot|are there some|does this (?:scene|room|house) (?:have|contain)|"
+    r"is anything|is something|is there anything|is there something|are any|is any|"
+    r"does the scene have|would i find|will i find|exists?|can one find|is one able to find)"
+    r" (?P<np>.+)$")
+
+
+def _exist_np(np: NP, c: ParseContext) -> Program:
+    rt = room_type_of(np.concept) if np.concept and np.size is None and np.room is None and \
+        np.relation is None and np.view is None else None
+    if rt is not None:
+        return _answer(c, c.b.exist_rooms(c.b.rooms(rt, "type")))
+    return _answer(c, c.b.exist(objects(c, np)))
+
+
+def _exist(s: str, c: ParseContext) -> Program | None:
+    m = re.match(rf"^(?:is|are) (?P<a>(?:the|a|an|this|that) .+?) (?:a |an )?(?:really |very )?"
+                 rf"(?P<size>{alternation(SIZE_WORDS)})(?: object| thing| item| one| piece of "
+                 rf"furniture| in size)?$", s)
+    if m:
+        np = parse_np(m.group("a"), c.q)
+        if np.size is None:
+            np.size = SIZE_WORDS[m.group("size")]
+            return _answer(c, c.b.exist(objects(c, np)))
+    m = re.match(r"^(?:does|do) (?P<r>.+?) (?:have|contain|include|hold|has) (?P<a>.+?)"
+                 r"(?P<on> on (?:it|top|top of it))?(?: in it| inside)?$", s)
+    if m:
+        r = m.group("r")
+        rt = room_type_of(r)
+        if r in WHOLE_SCENE_NOUNS or r in ("we", "you", "i", "they"):
+            return _exist_np(parse_np(m.group("a"), c.q), c)
+        if rt is not None:
+            text = f"{m.group('a')} in the {rt}"
+        elif re.match(r"^the room ", r):
+            text = f"{m.group('a')} in {r}"
+        else:
+            text = f"{m.group('a')} {'on top of' if m.group('on') else 'inside'} {r}"
+        return _answer(c, c.b.exist(objects(c, parse_np(text, c.q))))
+    m = _EXIST_LEAD.match(s)
+    if m:
+        return _exist_np(parse_np(strip_suffixes(m.group("np")), c.q), c)
+    m = re.match(r"^(?:is|are) (?P<np>(?:the|a|an|any|some|this|that) .+)$", s)
+    if m:
+        return _exist_np(parse_np(m.group("np"), c.q), c)
+    return None
+
+
+_SENTENCES: tuple[Callable[[str, ParseContext], "Program | None"], ...] = (
+    _which_of_two, _count_compare, _size_compare, _rooms_sentence, _superlative, _count, _query,
+    _exist)
+
+
+def parse(question: str) -> Program:
+    """Parse a question into a program (see the module docstring for what is understood).
+
+    Raises
+    ------
+    ParseError : the question is outside the grammar; the message gives examples.
+    """
+    if not isinstance(question, str) or not question.strip():
+        raise ParseError(str(question), "the question is empty")
+    s = strip_suffixes(normalize(question))
+    view = None
+    for p in _VIEW_PATTERNS:
+        m = p.match(s)
+        if m:
+            view = (parse_np(m.group("t"), question), parse_np(m.group("v"), question))
+            s = strip_suffixes(m.group("rest").strip(" ,"))
+            break
+    c = ParseContext(ProgramBuilder(), question, view)
+    for sentence in _SENTENCES:
+        c.b = ProgramBuilder()
+        program = sentence(s, c)
+        if program is not None:
+            try:
+                program.validate()
+            except ProgramError as exc:
+                raise ParseError(question, f"it reads as an invalid program ({exc})") from None
+            return program
+    raise ParseError(question, "it does not match any question form")

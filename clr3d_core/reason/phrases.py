@@ -1,0 +1,313 @@
+"""Noun phrases of the grammar parser, and how they compile to program steps.
+
+``[det] [large|small] NOUN [modifier]`` where a modifier is a relation phrase and a noun phrase
+("on top of the table", "close to the sofa", "inside the bookshelf"), "between NP and NP", "on
+the left/right" (under a viewpoint), or a room ("in the kitchen", "in the room with the bed").
+Modifiers nest to the right: "the cup on the table close to the sofa" is the cup on (the table
+close to the sofa). Concept words are open vocabulary and kept in the singular. Sentences are in
+:mod:`clr3d_core.reason.grammar`.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from ..errors import InputError
+from .builder import ProgramBuilder
+from .lexicon import (GENERIC_NOUNS, RELATION_PHRASES, ROOM_WORDS, SIZE_WORDS, VIEW_PHRASES,
+                      singularize)
+
+EXAMPLES = (
+    "How many chairs are there?",
+    "Is there a cup on top of the table?",
+    "What is on top of the coffee table?",
+    "How many rooms have beds?",
+    "Which is closer to the sofa, the tv or the bed?",
+    "What is the largest object?",
+    "Are there more chairs than tables?",
+    "Viewing the tv from the sofa, is there a lamp on the left?",
+)
+
+
+class ParseError(InputError):
+    """A question the grammar cannot read; the message says why and gives examples."""
+
+    def __init__(self, question: str, why: str) -> None:
+        self.question, self.why = question, why
+        examples = "\n".join(f"  {e}" for e in EXAMPLES)
+        super().__init__(f"cannot understand {question!r}: {why}.\nQuestions that can be "
+                         f"asked look like:\n{examples}")
+
+
+# --- normalisation -----------------------------------------------------------------------------
+
+_CONTRACTIONS = (("what's", "what is"), ("there's", "there is"), ("where's", "where is"),
+                 ("which's", "which is"), ("that's", "that is"), ("it's", "it is"),
+                 ("don't", "do not"), ("doesn't", "does not"), ("aren't", "are not"),
+                 ("isn't", "is not"), ("how's", "how is"), ("whats", "what is"))
+_PREFIXES = ("can you tell me", "could you tell me", "would you tell me", "please tell me",
+             "could you please", "can you please", "would you please",
+             "tell me", "please", "i want to know", "i would like to know", "do you know",
+             "i wonder", "so", "ok", "okay", "hey", "now", "and")
+_SUFFIXES = ("please", "in the scene", "in the house", "in this house", "in this room",
+             "in the room", "in this scene", "in the whole house", "here", "at all",
+             "in total", "altogether", "overall", "that you can see", "you can see", "anywhere",
+             "around", "around here", "in view", "in sight", "for me", "present", "visible",
+             "can you see", "do you see", "are there", "is there", "in there", "there")
+
+
+def normalize(question: str) -> str:
+    """Lower case, punctuation off (commas kept as " , "), contractions expanded."""
+    s = question.lower().replace("\u2019", "'").replace("-", " ")
+    for a, b in _CONTRACTIONS:
+        s = re.sub(rf"\b{re.escape(a)}\b", b, s)
+    s = re.sub(r"[;:]", ",", s)
+    s = re.sub(r"[?!.\"]", " ", s)
+    s = s.replace(",", " , ")
+    s = " ".join(s.split())
+    changed = True
+    while changed:
+        changed = False
+        for p in _PREFIXES:
+            if s.startswith(p + " "):
+                s, changed = s[len(p) + 1:].lstrip(" ,"), True
+    return s.strip(" ,")
+
+
+def strip_suffixes(s: str, suffixes=_SUFFIXES) -> str:
+    """``s`` without trailing filler ("in the room", "please", "are there")."""
+    changed = True
+    while changed:
+        changed = False
+        for suf in suffixes:
+            if s.endswith(" " + suf):
+                s, changed = s[: -len(suf) - 1].rstrip(" ,"), True
+    return s
+
+
+def alternation(phrases) -> str:
+    """A regex alternation of the phrases, longest first."""
+    return "|".join(re.escape(p) for p in sorted(set(phrases), key=len, reverse=True))
+
+
+# --- noun phrases ------------------------------------------------------------------------------
+
+_DETERMINERS = ("the", "a", "an", "any", "some", "all the", "all", "this", "that", "these",
+                "those", "at least one", "one", "other", "another")
+_FILLERS = ("that is", "which is", "that are", "which are", "who is", "that", "which", "is",
+            "are", "being", "located", "positioned", "found", "present", "currently",
+            "situated", "kept", "lying", "sitting", "standing", "resting", "placed", "stored",
+            "hanging", "hung", "seen", "visible", "there", "sit", "sits", "lie", "lies", "hang",
+            "hangs")
+_ANCHOR_DET = ("the ", "a ", "an ", "this ", "that ", "any ", "some ")
+_REL_BY_PHRASE = sorted(((p, r) for r, ps in RELATION_PHRASES.items() for p in ps),
+                        key=lambda x: -len(x[0]))
+_VIEW_BY_PHRASE = sorted(((p, r) for r, ps in VIEW_PHRASES.items() for p in ps),
+                         key=lambda x: -len(x[0]))
+_ROOM_WITH = ("in the room with", "in the room that has", "in the room containing",
+              "in the room which has", "in the room that contains", "in the room where there is",
+              "in the room where there are", "in the same room as", "in the room of",
+              "in a room with", "in the room having", "in the room holding")
+_OTHER_ROOMS = ("in the other rooms", "in other rooms", "in the remaining rooms",
+                "in the rest of the house", "in all other rooms", "in any other room",
+                "in the other room", "elsewhere", "in the rest of the rooms")
+_WHOLE_SCENE = ("in the room", "in this room", "in the scene", "in the house", "in this house")
+WHOLE_SCENE_NOUNS = ("the room", "this room", "the scene", "this scene", "the house", "this house",
+                     "the apartment", "the place", "the space", "it")
+"""Phrases that mean the whole scene ("does the house have a kitchen")."""
+
+
+@dataclass
+class NP:
+    """A parsed noun phrase: head concept (None = any object), size, modifiers."""
+
+    concept: str | None = None
+    size: str | None = None
+    room: tuple[str, "str | NP"] | None = None  # ("type", word) | ("has"/"lacks", NP)
+    relation: tuple[str, tuple["NP", ...]] | None = None  # (relation, anchor NPs)
+    view: str | None = None  # "left" / "right"
+
+
+# Verbs dropped from the end of a head ("chairs sitting near ..."); never words that are also
+# nouns of concepts ("tv stand", "rest", "set").
+_HEAD_FILLERS = frozenset(("that", "which", "is", "are", "located", "placed", "sitting",
+                           "standing", "lying", "resting", "found", "kept", "situated", "sit",
+                           "sits", "lie", "lies", "hang", "hangs", "hanging", "stored",
+                           "present", "visible"))
+
+
+def room_type_of(words: str) -> str | None:
+    """The room type a phrase names ("the kitchen", "living room"), or None."""
+    w = words
+    for d in ("the ", "a ", "an "):
+        if w.startswith(d):
+            w = w[len(d):]
+    if w in ROOM_WORDS or singularize(w) in ROOM_WORDS:
+        return singularize(w)
+    parts = w.split()
+    if len(parts) == 2 and parts[1] in ("room", "rooms") and parts[0] not in ("the", "other"):
+        return f"{parts[0]} room"
+    return None
+
+
+def _strip_fillers(s: str) -> str:
+    changed = True
+    while changed:
+        changed = False
+        for f in sorted(_FILLERS, key=len, reverse=True):
+            if s.startswith(f + " "):
+                s, changed = s[len(f) + 1:], True
+    return s
+
+
+def _modifier_at(rest: str, q: str) -> tuple[str, object] | None:
+    """A modifier starting at ``rest`` (text after the head), or None."""
+    rest = _strip_fillers(rest)
+    for p in _OTHER_ROOMS:
+        if rest == p:
+            return ("other_rooms", None)
+    for p in sorted(_ROOM_WITH, key=len, reverse=True):
+        if rest.startswith(p + " "):
+            return ("room_has", parse_np(rest[len(p) + 1:], q))
+    if rest.startswith("in "):
+        rt = room_type_of(rest[3:])
+        if rt is not None:
+            return ("room_type", rt)
+        if rest in _WHOLE_SCENE:
+            return ("scene", None)
+    for p in ("in between", "between"):
+        if rest.startswith(p + " "):
+            m = re.match(r"^(.+?) and (.+)$", rest[len(p) + 1:])
+            if not m:
+                raise ParseError(q, "'between' needs two objects: 'between the X and the Y'")
+            return ("relation", ("between", (parse_np(m.group(1), q), parse_np(m.group(2), q))))
+    for p, side in _VIEW_BY_PHRASE:
+        if rest == p:
+            return ("view", side)
+    for p, rel in _REL_BY_PHRASE:
+        if rest.startswith(p + " ") and rest[len(p) + 1:].startswith(_ANCHOR_DET):
+            return ("relation", (rel, (parse_np(rest[len(p) + 1:], q),)))
+    return None
+
+
+def parse_np(text: str, q: str) -> NP:
+    """Parse a noun phrase (see the module docstring); ``q`` is the question, for errors."""
+    s = text.strip(" ,")
+    for d in sorted(_DETERMINERS, key=len, reverse=True):
+        if s.startswith(d + " "):
+            s = s[len(d) + 1:]
+            break
+    m = re.match(rf"^(.*?) (?:that|which) (?:is|are) ({alternation(SIZE_WORDS)})$", s)
+    np = NP()
+    if m:
+        s, np.size = m.group(1), SIZE_WORDS[m.group(2)]
+    words = s.split()
+    if not words:
+        raise ParseError(q, "an object is missing")
+    head_end = len(words)
+    mod = None
+    for i in range(len(words)):
+        mod = _modifier_at(" ".join(words[i:]), q)
+        if mod is not None:
+            head_end = i
+            break
+    head = words[:head_end]
+    while head and head[0] in SIZE_WORDS:
+        np.size = SIZE_WORDS[head.pop(0)]
+    while head and head[-1] in _HEAD_FILLERS:
+        head.pop()
+    if head and head[0] in ("no", "not", "none", "without"):
+        raise ParseError(q, "negations are not understood; ask 'Is there a chair?' or 'How "
+                            "many rooms have no chairs?'")
+    if any(w in ("or", "and", ",", "nor") for w in head):
+        raise ParseError(q, "ask about one kind of object at a time")
+    noun = " ".join(head)
+    if noun and noun not in GENERIC_NOUNS:
+        if noun in ("room", "rooms"):
+            raise ParseError(q, "rooms can be counted ('How many rooms have beds?') but not "
+                                "used as objects here")
+        np.concept = singularize(noun)
+    if mod is not None:
+        kind, value = mod
+        if kind == "room_has":
+            np.room = ("has", value)
+        elif kind == "room_type":
+            np.room = ("type", value)
+        elif kind == "other_rooms":
+            np.room = ("other", None)
+        elif kind == "relation":
+            np.relation = value
+        elif kind == "view":
+            np.view = value
+    if np.concept is None and np.size is None and np.room is None and np.relation is None \
+            and np.view is None:
+        raise ParseError(q, f"say which objects ({text.strip()!r} names none)")
+    return np
+
+
+# --- compiling noun phrases ----------------------------------------------------------------------
+
+@dataclass
+class ParseContext:
+    """The program being built, the question (for errors) and the viewpoint, if any."""
+
+    b: ProgramBuilder
+    q: str
+    view: tuple[NP, NP] | None = None  # (target, viewer)
+
+
+def _rooms_node(c: ParseContext, room) -> int:
+    kind, value = room
+    if kind == "type":
+        return c.b.rooms(value, "type")
+    if not isinstance(value, NP) or value.concept is None:
+        raise ParseError(c.q, "say what the room has: 'the room with the bed'")
+    return c.b.rooms(value.concept, kind)
+
+
+def objects(c: ParseContext, np: NP) -> int:
+    """The node (a set of objects) a noun phrase denotes."""
+    pool = None
+    if np.room is not None:
+        if np.room[0] == "other":
+            raise ParseError(c.q, "'the other rooms' only works after 'in the room with ...'")
+        pool = c.b.room_objects(_rooms_node(c, np.room))
+    node = c.b.filter(np.concept, within=pool) if np.concept is not None else pool
+    if np.size is not None:
+        node = c.b.relate(np.size, (), within=node)
+    if np.relation is not None:
+        rel, anchors = np.relation
+        node = c.b.relate(rel, tuple(obj(c, a) for a in anchors), within=node)
+    if np.view is not None:
+        node = c.b.relate(np.view, _view_anchors(c), within=node)
+    if node is None:
+        raise ParseError(c.q, "say which objects")
+    return node
+
+
+def obj(c: ParseContext, np: NP) -> int:
+    """The node of the one object a (definite) noun phrase refers to."""
+    return c.b.unique(objects(c, np))
+
+
+def _view_anchors(c: ParseContext) -> tuple[int, int]:
+    if c.view is None:
+        raise ParseError(c.q, "left and right need a viewpoint: start with 'Viewing the tv "
+                              "from the sofa, ...'")
+    view, c.view = c.view, None  # the viewpoint's own objects cannot use left/right
+    try:
+        return obj(c, view[0]), obj(c, view[1])
+    finally:
+        c.view = view
+
+
+def anchors_for(c: ParseContext, rel: str, anchor_text: str) -> tuple[int, ...]:
+    if rel in ("left", "right"):
+        return _view_anchors(c)
+    if rel in ("close", "far"):
+        t = re.sub(r"^(?:to|from|away from|of) ", "", anchor_text.strip(" ,"))
+        if not t:
+            raise ParseError(c.q, f"'{rel}' needs an object to compare with")
+        return (obj(c, parse_np(t, c.q)),)
+    return ()

@@ -1,0 +1,101 @@
+"""Atomic writes: a reader never sees a half-written file or folder.
+
+Every file is written to a temporary sibling and renamed into place (``os.replace`` is atomic on
+one filesystem), which protects against interrupted processes (Ctrl-C, a crash, a killed job). Files
+are not fsync'ed one by one: a generated house writes ~1,800 of them, and per-file fsync cost ~15 s. Whole output folders (a generated scene, an export) are built in a temporary
+sibling folder and renamed at the end with :func:`atomic_folder`, so an interrupted run leaves
+either nothing or the complete result, and the previous result is kept until the new one is whole.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import OutputExistsError
+
+
+def _tmp_sibling(path: Path, suffix: str = "") -> Path:
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.tmp-", suffix=suffix, dir=path.parent)
+    os.close(fd)
+    return Path(name)
+
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (creating parent folders)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _tmp_sibling(path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Write UTF-8 ``text`` to ``path`` atomically."""
+    write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path: str | Path, obj: Any, indent: int | None = 2) -> None:
+    """Write ``obj`` as JSON atomically."""
+    write_text(path, json.dumps(obj, indent=indent) + "\n")
+
+
+def write_npz(path: str | Path, **arrays: np.ndarray) -> None:
+    """Write arrays as a compressed ``.npz`` atomically (load with ``allow_pickle=False``)."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    write_bytes(path, buf.getvalue())
+
+
+def write_png(path: str | Path, image: np.ndarray) -> None:
+    """Write an image atomically as PNG.
+
+    image : (H, W, 3) or (H, W, 4) uint8, or (H, W) uint8 / uint16 (16-bit grey).
+    """
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(image)).save(buf, format="PNG")
+    write_bytes(path, buf.getvalue())
+
+
+@contextlib.contextmanager
+def atomic_folder(path: str | Path, overwrite: bool = False) -> Iterator[Path]:
+    """Build a folder in a temporary sibling and move it to ``path`` when the block succeeds.
+
+    Yields the temporary folder to write into. If ``path`` exists and is not empty, raises
+    :class:`OutputExistsError` unless ``overwrite``; with ``overwrite`` the old folder is replaced
+    only after the new one is complete. If the block raises, the temporary folder is removed and
+    ``path`` is untouched.
+    """
+    path = Path(path).absolute()
+    if path.exists() and (not path.is_dir() or any(path.iterdir())) and not overwrite:
+        raise OutputExistsError("already exists and is not empty (use --force to replace it)", path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = None
+    if path.exists():
+        old = path.parent / f".{path.name}.old-{os.getpid()}"
+        os.replace(path, old)
+    os.replace(tmp, path)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True) if old.is_dir() else old.unlink()

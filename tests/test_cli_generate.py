@@ -1,0 +1,237 @@
+"""`generate_scene`, `clr3d generate / dataset / demo`: scene folders that load back."""
+
+import importlib.util
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from clr3d_core.cli import main as cli
+from clr3d_core.datagen.dataset import DatasetConfig, generate_dataset, split_scenes
+from clr3d_core.datagen.generate import GenerateConfig, generate_scene, parse_size
+from clr3d_core.errors import Cancelled, InputError, OutputExistsError
+from clr3d_core.jobs import CancelToken
+from clr3d_core.scene import load_scene
+from clr3d_core.scene.images import png16_to_depth
+
+from test_datagen_capture import make_two_rooms
+
+needs_house = pytest.mark.skipif(
+    importlib.util.find_spec("clr3d_core.datagen.house") is None,
+    reason="clr3d_core.datagen.house (build_house) is not written yet")
+
+TINY = dict(views=10, width=48, height=48)
+
+
+@pytest.fixture(scope="module")
+def house():
+    return make_two_rooms()
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory, house):
+    out = tmp_path_factory.mktemp("gen") / "scene"
+    cfg = GenerateConfig(seed=3, preview=True, **TINY)
+    return out, generate_scene(cfg, out, house=house), house
+
+
+def test_generated_folder_loads_back(scene):
+    out, result, house = scene
+    assert result.frames == 10 and result.n_rooms == 2 and result.triangles == len(house.mesh.faces)
+    data = load_scene(out)
+    assert data.layout == "transforms" and len(data.frames) == 10
+    assert data.has_poses and data.has_depth and data.has_semantic
+    tj = json.loads((out / "transforms.json").read_text())
+    gt = data.ground_truth
+    assert gt is not None and gt.scene_id == house.ground_truth.scene_id
+    assert gt.objects == house.ground_truth.objects
+    assert gt.structures == house.ground_truth.structures
+    assert data.labels == house.ground_truth.labels()
+    k = data.frames[0].intrinsics
+    assert (k.width, k.height, k.fx, k.cx) == (48, 48, 24.0, 23.5)
+    # every pose loads back as written and re-renders to the stored depth and ids
+    from clr3d_core.datagen.raycast import RaycastRenderer
+
+    r = RaycastRenderer(house.mesh, house.face_ids)
+    for f, entry in zip(data.frames, tj["frames"]):
+        assert f.capture_point == entry["capture_point"] >= 0
+        assert abs(f.c2w[2, 3] - 1.5) < 1e-9
+        view = r.render(f.c2w, k)
+        depth = png16_to_depth(np.asarray(Image.open(f.depth_path)))
+        assert np.abs(depth - view.depth).max() <= 0.0006
+        assert np.array_equal(np.asarray(Image.open(f.semantic_path)), view.ids)
+        assert np.array_equal(np.asarray(Image.open(f.image_path)), view.color)
+
+
+def test_ground_truth_mesh_keeps_face_order(scene):
+    import trimesh
+
+    out, _, house = scene
+    mesh = trimesh.load(out / "gt" / "mesh.ply", process=False)
+    assert len(mesh.faces) == len(house.mesh.faces)
+    gt = load_scene(out).ground_truth
+    assert gt.mesh_path is not None and gt.mesh_path.name == "mesh.ply"
+    for o in (*gt.objects, *gt.structures):
+        a, b = o.mesh_faces
+        pts = mesh.vertices[mesh.faces[a:b]].reshape(-1, 3)
+        assert np.all(pts >= np.asarray(o.box_min) - 1e-5)
+        assert np.all(pts <= np.asarray(o.box_max) + 1e-5)
+
+
+def test_previews_are_written(scene):
+    out, result, _ = scene
+    for name in ("floorplan.png", "views.png"):
+        img = np.asarray(Image.open(out / "preview" / name))
+        assert img.ndim == 3 and min(img.shape[:2]) > 100
+        assert len(np.unique(img.reshape(-1, 3), axis=0)) > 20  # not a blank picture
+    assert {p.name for p in result.previews} == {"floorplan.png", "views.png"}
+
+
+def test_existing_output_is_refused_unless_overwrite(tmp_path, house):
+    out = tmp_path / "scene"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    cfg = GenerateConfig(**TINY)
+    with pytest.raises(OutputExistsError):
+        generate_scene(cfg, out, house=house)
+    assert (out / "keep.txt").read_text() == "mine"
+    generate_scene(cfg, out, house=house, overwrite=True)
+    assert not (out / "keep.txt").exists() and (out / "transforms.json").is_file()
+
+
+def test_same_seed_same_images(tmp_path, house):
+    runs = []
+    for i, seed in enumerate((4, 4, 5)):
+        out = tmp_path / f"s{i}"
+        generate_scene(GenerateConfig(seed=seed, **TINY), out, house=house)
+        runs.append([(out / "images" / f"{j:05d}.png").read_bytes() for j in range(10)])
+    assert runs[0] == runs[1]
+    assert runs[0] != runs[2]
+
+
+def test_cancel_leaves_nothing(tmp_path, house):
+    token = CancelToken()
+    seen = []
+
+    def progress(done, total, message=""):
+        seen.append(done)
+        if done >= 3:
+            token.cancel()
+
+    out = tmp_path / "scene"
+    with pytest.raises(Cancelled):
+        generate_scene(GenerateConfig(**TINY), out, progress, token, house=house)
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == []
+    assert max(seen) == 3
+
+
+def test_config_and_size_are_validated():
+    assert parse_size("64x48") == (64, 48) and parse_size("32") == (32, 32)
+    with pytest.raises(InputError):
+        parse_size("64by48")
+    with pytest.raises(InputError):
+        GenerateConfig(level="castle")
+    with pytest.raises(InputError):
+        GenerateConfig(views=0)
+    assert GenerateConfig(level="house").n_views == 600
+
+
+def test_split_is_7_1_2_and_deterministic():
+    ids = [f"s{i:02d}" for i in range(10)]
+    a, b = split_scenes(ids, 0), split_scenes(list(reversed(ids)), 0)
+    assert a == b
+    assert [len(a[k]) for k in ("train", "val", "test")] == [7, 1, 2]
+    assert sorted(sum(a.values(), [])) == ids
+    assert split_scenes(ids, 1) != a
+
+
+# ---------------------------------------------------------------- with the real house generator
+
+@needs_house
+@pytest.mark.parametrize("level", ["single-room", "multi-room", "house"])
+def test_each_level_generates_and_loads(tmp_path, level):
+    out = tmp_path / level
+    rc = cli.main(["generate", str(out), "--level", level, "--seed", "1", "--views", "8",
+                   "--size", "48x48", "--json"])
+    assert rc == 0
+    data = load_scene(out)
+    assert len(data.frames) == 8
+    # the same house and the same agent give back exactly what was written
+    from clr3d_core.datagen.agent import Explorer
+    from clr3d_core.datagen.config import HouseConfig
+    from clr3d_core.datagen.house import build_house
+    from clr3d_core.datagen.raycast import RaycastRenderer
+
+    house = build_house(HouseConfig(level=level, seed=1))
+    gt = data.ground_truth
+    assert gt.level == level and gt.scene_id == house.ground_truth.scene_id
+    assert gt.objects == house.ground_truth.objects and gt.rooms == house.ground_truth.rooms
+    assert len(gt.rooms) >= (1 if level == "single-room" else 2)
+    ex = Explorer(house, RaycastRenderer(house.mesh, house.face_ids), seed=1)
+    poses = [p for p, _ in ex.views(8, data.frames[0].intrinsics)]
+    for f, p in zip(data.frames, poses):
+        assert np.allclose(f.c2w, p.c2w, atol=1e-9)
+        assert f.capture_point == p.capture_point
+
+
+@needs_house
+def test_cli_generate_json_and_force(tmp_path, capsys):
+    out = tmp_path / "scene"
+    args = ["generate", str(out), "--seed", "2", "--views", "6", "--size", "32x32", "--json"]
+    assert cli.main(args) == 0
+    r = json.loads(capsys.readouterr().out)
+    for key in ("seconds", "frames", "scene_id", "level", "n_objects", "n_rooms", "triangles",
+                "path"):
+        assert key in r
+    assert r["frames"] == 6 and r["level"] == "single-room"
+    assert cli.main(args) == 2
+    assert str(out) in capsys.readouterr().err
+    assert cli.main(args + ["--force"]) == 0
+
+
+@needs_house
+def test_dataset_splits_and_resumes(tmp_path):
+    cfg = DatasetConfig(scenes=3, scene=GenerateConfig(seed=7, views=4, width=32, height=32))
+    first = generate_dataset(cfg, tmp_path / "ds")
+    assert first.generated == 3 and first.skipped == 0
+    splits = json.loads((tmp_path / "ds" / "splits.json").read_text())
+    assert sorted(sum(splits.values(), [])) == sorted(first.scene_ids)
+    for sid in first.scene_ids:
+        assert len(load_scene(tmp_path / "ds" / "scenes" / sid).frames) == 4
+    again = generate_dataset(cfg, tmp_path / "ds")
+    assert again.generated == 0 and again.skipped == 3
+    assert json.loads((tmp_path / "ds" / "splits.json").read_text()) == splits
+    other = DatasetConfig(scenes=3, scene=GenerateConfig(seed=8, views=4, width=32, height=32))
+    with pytest.raises(OutputExistsError):
+        generate_dataset(other, tmp_path / "ds")
+
+
+@needs_house
+def test_demo_writes_pictures(tmp_path, capsys, monkeypatch):
+    # the demo's default views are many; a smaller default keeps this test fast
+    import clr3d_core.datagen.generate as gen
+
+    monkeypatch.setitem(gen.DEFAULT_VIEWS, "single-room", 6)
+    assert cli.main(["demo", "--out", str(tmp_path / "d"), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert all((tmp_path / "d" / "scene" / "preview" / n).is_file()
+               for n in ("floorplan.png", "views.png"))
+    assert len(r["pictures"]) == 2
+    assert cli.main(["demo", "--out", str(tmp_path / "d")]) == 2
+
+
+@needs_house
+def test_cli_dataset_json(tmp_path, capsys):
+    out = tmp_path / "ds"
+    args = ["dataset", str(out), "--scenes", "2", "--seed", "11", "--views", "3", "--size",
+            "32x32", "--json"]
+    assert cli.main(args) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["scenes"] == 2 and r["generated"] == 2 and r["frames"] == 6
+    assert sum(r["splits"].values()) == 2
+    assert sorted(p.name for p in (out / "scenes").iterdir()) == ["single-room-00011",
+                                                                 "single-room-00012"]
+    assert cli.main(args) == 0  # resumed: nothing to do
+    assert json.loads(capsys.readouterr().out)["skipped"] == 2

@@ -1,0 +1,95 @@
+"""Feature fusion into the voxel grid: the one-hot ground-truth label test and the file format."""
+
+import numpy as np
+import pytest
+import torch
+
+from clr3d_core.errors import InputError, SceneError
+from clr3d_core.features import fuse_features, load_feature_grid, refine_l1, save_feature_grid
+from clr3d_core.field import FieldConfig, fit, split_frames
+from field_scene import N_LABELS, make_frames
+
+# depth-guided initialisation only: fusion needs a density, not a polished one
+CFG = FieldConfig(voxel_size=0.06, iterations=0, checkpoint_every=1000)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    torch.set_num_threads(2)
+    data, labels, room = make_frames(size=48)
+    res = fit(data, CFG, split_frames(data, 0), evaluate=False)
+    onehot = np.eye(N_LABELS, dtype=np.float32)[labels]
+    return data, onehot, room, res.field
+
+
+def _agreement(grid, room):
+    return float((grid.features.argmax(1) == room.label_at(grid.points())).mean())
+
+
+def test_one_hot_labels_fuse_to_the_ground_truth_labels(scene):
+    data, onehot, room, field = scene
+    grid = fuse_features(field, data, onehot, CFG)
+    assert grid.dim == N_LABELS
+    # stored only on occupied voxels, and a good share of them
+    assert field.occupancy[torch.from_numpy(grid.rows)].all()
+    assert len(grid.rows) > 5000
+    np.testing.assert_allclose(grid.features.sum(1), 1.0, atol=1e-4)  # weighted means
+    assert _agreement(grid, room) >= 0.95
+    # without depth the samples are placed by ray-casting the field's iso-surface; half-size maps
+    grid_rgb = fuse_features(field, data.without_depth(), onehot[:, ::2, ::2], CFG)
+    assert _agreement(grid_rgb, room) >= 0.95
+    refined = refine_l1(grid, field, data, onehot, CFG, iterations=2, frames_per_step=3)
+    assert refined.rows.shape == grid.rows.shape
+    assert _agreement(refined, room) >= 0.95
+
+
+def test_weighted_mean_is_the_l2_minimiser(scene):
+    """Perturbing the fused features can only raise the L2 alignment loss."""
+    from clr3d_core.features.fusion import _frame_samples
+
+    data, onehot, _, field = scene
+    sub = data.subset(range(6))
+    maps = np.random.default_rng(0).normal(size=(6, 12, 12, 5)).astype(np.float32)
+    grid = fuse_features(field, sub, maps, CFG)
+    slot_of = torch.full((field.geometry.n_nodes,), -1, dtype=torch.int64)
+    slot_of[torch.from_numpy(grid.rows)] = torch.arange(len(grid.rows))
+
+    def loss(feats):
+        total = 0.0
+        for i in range(sub.n):
+            fmap = torch.from_numpy(maps[i]).reshape(-1, 5)
+            with torch.no_grad():
+                for ray, slot, w in _frame_samples(field, sub, i, (12, 12), slot_of, CFG, None,
+                                                   4096):
+                    total += float((w[:, None] * (feats[slot] - fmap[ray]) ** 2).sum())
+        return total
+
+    best = torch.from_numpy(grid.features)
+    base = loss(best)
+    for scale in (0.05, 0.2):
+        noise = torch.from_numpy(np.random.default_rng(1).normal(size=best.shape)).float()
+        assert loss(best + scale * noise) > base
+
+
+def test_feature_grid_round_trip_and_query(tmp_path, scene):
+    data, onehot, room, field = scene
+    grid = fuse_features(field, data.subset(range(4)), onehot[:4], CFG)
+    path = tmp_path / "features.npz"
+    save_feature_grid(path, grid)
+    back = load_feature_grid(path)
+    np.testing.assert_array_equal(back.rows, grid.rows)
+    np.testing.assert_array_equal(back.features, grid.features)
+    assert back.geometry == grid.geometry
+    feats, found = back.query(np.concatenate([grid.points()[:10], [[-50.0, 0.0, 0.0]]]))
+    assert found[:10].all() and not found[10]
+    np.testing.assert_allclose(feats[:10], grid.features[:10])
+    with pytest.raises(SceneError, match="no feature grid"):
+        load_feature_grid(tmp_path / "nothing.npz")
+
+
+def test_bad_feature_maps_are_refused(scene):
+    data, onehot, _, field = scene
+    with pytest.raises(InputError, match="feature maps"):
+        fuse_features(field, data, onehot[:3], CFG)
+    with pytest.raises(InputError, match=r"\(h, w, D\)"):
+        fuse_features(field, data, onehot[..., 0], CFG)

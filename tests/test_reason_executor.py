@@ -1,0 +1,151 @@
+"""The executor on a hand-built three-room scene graph: answers worked out by hand."""
+
+import json
+
+import pytest
+
+from reason_scenes import three_rooms
+
+from clr3d_core.reason import (AmbiguousError, ExecutionError, GroundTruthView, Instance,
+                               Program, Room, SceneView, execute)
+
+THE = "GET_INSTANCE(FILTER[{}]())".format
+KITCHEN_CUP = "GET_INSTANCE(FILTER[cup](GET_ROOM_INSTANCE(FILTER_ROOM[kitchen,type]())))"
+
+
+@pytest.fixture(scope="module")
+def view():
+    return GroundTruthView(three_rooms())
+
+
+CASES = [
+    # (program, answer, highlighted instances or None, highlighted rooms or None)
+    ("COUNT(FILTER[chair]())", "4", (11, 12, 13, 18), None),
+    ("EXIST(FILTER[bathtub]())", "no", (), None),
+    ("COUNT(FILTER[chair](GET_ROOM_INSTANCE(FILTER_ROOM[kitchen,type]())))", "3", (11, 12, 13),
+     None),
+    ("COUNT_ROOM(FILTER_ROOM[chair,has]())", "2", None, (1, 2)),
+    ("COUNT_ROOM(FILTER_ROOM[chair,lacks]())", "1", None, (0,)),
+    ("COUNT_ROOM(FILTER_ROOM[cup,has](FILTER_ROOM[chair,has]()))", "1", None, (1,)),
+    ("EXIST_ROOM(FILTER_ROOM[office,type]())", "no", None, ()),
+    (f"EXIST_RELATION[on_top_of](FILTER[cup](), {THE('coffee table')})", "yes", (3, 4), None),
+    (f"COUNT_RELATION[inside](FILTER[book](), {THE('bookshelf')})", "2", (6, 7, 8), None),
+    (f"COUNT_RELATION[close](FILTER[chair](), {THE('table')})", "3", (10, 11, 12, 13), None),
+    (f"COUNT_RELATION[far](FILTER[chair](), {THE('table')})", "1", (10, 18), None),
+    (f"QUERY[category](GET_INSTANCE(RELATION[on_top_of]({THE('bed')})))", "pillow", (19,), None),
+    ("QUERY[room_type](GET_INSTANCE(FILTER[refrigerator]()))", "kitchen", (15,), (1,)),
+    (f"EXIST_RELATION[left](FILTER[plant](), {THE('tv')}, {THE('sofa')})", "yes", None, None),
+    (f"EXIST_RELATION[left](FILTER[lamp](), {THE('tv')}, {THE('sofa')})", "no", None, None),
+    (f"EXIST_RELATION[right](FILTER[lamp](), {THE('tv')}, {THE('sofa')})", "yes", None, None),
+    (f"EXIST_RELATION[between](FILTER[coffee table](), {THE('sofa')}, {THE('tv')})", "yes",
+     (1, 2, 3), None),
+    (f"QUERY[category](RELATION_MOST[close]({THE('sofa')}))", "coffee table", (3,), None),
+    ("QUERY[category](RELATION_MOST[large]())", "bed", (16,), None),
+    ("QUERY[category](RELATION_MOST[small](GET_ROOM_INSTANCE(FILTER_ROOM[kitchen,type]())))",
+     "cup", (14,), None),
+    (f"QUERY[category](RELATION_MOST[left]({THE('tv')}, {THE('sofa')}))", "plant", (9,), None),
+    (f"QUERY[category](RELATION_MORE[close]({THE('tv')}, {THE('bed')}, {THE('sofa')}))", "tv",
+     (2,), None),
+    (f"QUERY[category](RELATION_MORE[small]({KITCHEN_CUP}, {THE('pillow')}))", "cup", (14,),
+     None),
+    (f"SMALLER_THAN({THE('pillow')}, {THE('bed')})", "yes", (16, 19), None),
+    (f"LARGER_THAN({THE('pillow')}, {THE('bed')})", "no", (16, 19), None),
+    ("LARGER_THAN(COUNT(FILTER[chair](GET_ROOM_INSTANCE(FILTER_ROOM[table,has]()))), "
+     "COUNT(FILTER[chair](GET_ROOM_INSTANCE(FILTER_ROOM[table,lacks]()))))", "yes",
+     (11, 12, 13, 18), None),
+    ("SMALLER_THAN(COUNT(FILTER[lamp]()), COUNT(FILTER[book]()))", "no", (5, 7, 8, 17), None),
+    # two hops: the table close to the refrigerator is the kitchen table; what is on it
+    (f"QUERY[category](GET_INSTANCE(RELATION[on_top_of](GET_INSTANCE(FILTER_RELATION[below]("
+     f"FILTER[table](), {KITCHEN_CUP})))))", "cup", (14,), None),
+]
+
+
+@pytest.mark.parametrize("text, answer, objects, rooms", CASES)
+def test_answers_worked_out_by_hand(view, text, answer, objects, rooms):
+    res = execute(Program.from_text(text), view)
+    assert res.answer == answer
+    if objects is not None:
+        assert res.highlight == objects
+    if rooms is not None:
+        assert res.rooms == rooms
+
+
+def test_trace_has_every_step_and_is_json(view):
+    p = Program.from_text(f"COUNT_RELATION[close](FILTER[chair](), {THE('table')})")
+    res = execute(p, view)
+    assert [t.op for t in res.trace] == [s.op for s in p.steps]
+    assert res.trace[0].summary.startswith("4 object(s)")
+    assert res.trace[-1].value == 3 and res.trace[-1].type == "number"
+    out = json.loads(json.dumps(res.to_dict()))
+    assert out["answer"] == "3" and len(out["trace"]) == len(p.steps)
+
+
+def test_reference_to_one_of_many_is_an_execution_error(view):
+    with pytest.raises(ExecutionError, match="4 \\(chair\\)"):
+        execute(Program.from_text("QUERY[room_type](GET_INSTANCE(FILTER[chair]()))"), view)
+    with pytest.raises(ExecutionError, match="none"):
+        execute(Program.from_text("QUERY[room_type](GET_INSTANCE(FILTER[bathtub]()))"), view)
+
+
+def test_margin_control_rejects_near_threshold_decisions(view):
+    p = Program.from_text(f"COUNT_RELATION[close](FILTER[chair](), {THE('table')})")
+    assert execute(p, view, require_margin=0.1).margin >= 0.1
+    with pytest.raises(AmbiguousError):
+        execute(p, view, require_margin=1.0)
+    # contact relations may be held to a smaller margin than distances
+    q = Program.from_text(f"EXIST_RELATION[on_top_of](FILTER[cup](), {THE('coffee table')})")
+    with pytest.raises(AmbiguousError):
+        execute(q, view, require_margin=0.1)
+    assert execute(q, view, require_margin={"default": 0.1, "on_top_of": 0.02}).answer == "yes"
+
+
+class SynonymView:
+    """A scene view whose concept matching is not label equality (as grounding will be)."""
+
+    def __init__(self, base: GroundTruthView, synonyms: dict[str, set[str]]):
+        self.base, self.synonyms = base, synonyms
+
+    def instances(self):
+        return self.base.instances()
+
+    def rooms(self):
+        return self.base.rooms()
+
+    def matches(self, instance: Instance, concept: str) -> bool:
+        return concept in self.synonyms.get(instance.label, {instance.label})
+
+    def room_matches(self, room: Room, room_type: str) -> bool:
+        return room.type == room_type
+
+
+def test_executor_runs_on_any_scene_view(view):
+    sv = SynonymView(view, {"sofa": {"sofa", "couch"}, "chair": {"chair", "seat"}})
+    assert isinstance(sv, SceneView)
+    assert execute(Program.from_text(f"QUERY[category](RELATION_MOST[close]({THE('couch')}))"),
+                   sv).answer == "coffee table"
+    assert execute(Program.from_text("COUNT(FILTER[seat]())"), sv).answer == "4"
+
+
+def test_ground_truth_view_aliases():
+    v = GroundTruthView(three_rooms(), aliases={"couch": "sofa"})
+    assert execute(Program.from_text("EXIST(FILTER[couch]())"), v).answer == "yes"
+    assert execute(Program.from_text("EXIST(FILTER[couch]())"),
+                   GroundTruthView(three_rooms())).answer == "no"
+
+
+def test_named_relation_backend_is_used(view):
+    from clr3d_core.reason.relations import register_relation_backend
+
+    class Never:
+        name, metric = "never", False
+
+        def score(self, relation, x, anchors):
+            return -1.0
+
+        def measure(self, relation, x, anchors):
+            return 0.0
+
+    register_relation_backend("test-never", Never, "no relation ever holds (test)")
+    p = Program.from_text(f"COUNT_RELATION[close](FILTER[chair](), {THE('table')})")
+    assert execute(p, view, relations="test-never").answer == "0"
+    assert execute(p, view, relations=Never()).answer == "0"

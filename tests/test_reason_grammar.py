@@ -1,0 +1,145 @@
+"""The grammar parser: every template, hand-written paraphrases, open vocabulary, errors."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reason_scenes import living_room, three_rooms
+
+from clr3d_core.datagen.questions import TEMPLATES, generate_questions
+from clr3d_core.errors import InputError
+from clr3d_core.reason.grammar import normalize, parse
+from clr3d_core.reason.phrases import ParseError
+from clr3d_core.reason.program import Program
+
+PARAPHRASES = Path(__file__).parent / "data" / "paraphrases.json"
+
+
+@pytest.fixture(scope="module")
+def generated():
+    return (generate_questions(three_rooms(), np.random.default_rng(3))
+            + generate_questions(living_room(), np.random.default_rng(4)))
+
+
+def test_every_generated_question_parses_to_its_program(generated):
+    assert len({q.template for q in generated}) >= 40
+    wrong = [(q.question, str(parse(q.question)), str(q.program)) for q in generated
+             if not parse(q.question).same_as(q.program)]
+    assert wrong == []
+
+
+def _paraphrases():
+    data = json.loads(PARAPHRASES.read_text())
+    groups = data["groups"] + data["heldout"]["groups"]
+    return [(q, g["program"]) for g in groups for q in g["questions"]]
+
+
+def test_paraphrase_set_is_large_and_covers_every_family():
+    items = _paraphrases()
+    assert len(items) >= 200
+    ops = {s.op for _, p in items for s in Program.from_text(p).steps}
+    # concept, counting, relation, comparison and room questions all appear
+    assert {"QUERY", "COUNT", "EXIST_RELATION", "RELATION_MORE", "RELATION_MOST",
+            "LARGER_THAN", "SMALLER_THAN", "COUNT_ROOM", "EXIST_ROOM"} <= ops
+
+
+def test_paraphrases_parse_exactly_at_least_90_percent():
+    items = _paraphrases()
+    wrong = []
+    for question, want in items:
+        try:
+            ok = parse(question).same_as(Program.from_text(want))
+        except ParseError:
+            ok = False
+        if not ok:
+            wrong.append(question)
+    assert 1 - len(wrong) / len(items) >= 0.9, wrong
+
+
+@pytest.mark.parametrize("question, concept", [
+    ("How many teddy bears are there?", "teddy bear"),
+    ("Is there a grand piano near the fireplace?", "grand piano"),
+    ("How many potted plants are on top of the kitchen counter?", "potted plant"),
+    ("Are there any shelves?", "shelf"),
+    ("How many boxes are inside the wardrobe?", "box"),
+    ("How many tv stands are there?", "tv stand"),
+    ("Is there a lamp standing near the tv stand?", "tv stand"),
+    ("What is on top of the tv stand?", "tv stand"),
+])
+def test_unseen_multi_word_concepts_are_open_slots(question, concept):
+    p = parse(question)
+    assert any(s.op == "FILTER" and s.args == (concept,) for s in p.steps)
+
+
+def test_right_nesting_of_relational_descriptions():
+    p = parse("Is there a cup on the table close to the sofa?")
+    assert p.same_as(Program.from_text(
+        "EXIST_RELATION[on_top_of](FILTER[cup](), GET_INSTANCE(FILTER_RELATION[close]("
+        "FILTER[table](), GET_INSTANCE(FILTER[sofa]()))))"))
+
+
+def test_room_types_versus_inside():
+    assert parse("How many chairs are in the kitchen?").steps[0].op == "FILTER_ROOM"
+    assert parse("How many chairs are in the dining room?").steps[0].args == ("dining room",
+                                                                             "type")
+    assert parse("How many books are in the bookshelf?").steps[-1].args == ("inside",)
+
+
+def test_normalisation():
+    assert normalize("  Can you tell me: what's ON the Table?? ") == "what is on the table"
+
+
+@pytest.mark.parametrize("question, why", [
+    ("", "empty"),
+    ("Make me a sandwich.", "does not match"),
+    ("Is there a lamp on the left?", "viewpoint"),
+    ("Which is closer, the tv or the bed?", "needs an object"),
+    ("What is the closest object?", "needs an object"),
+    ("Is there no chair?", "negations"),
+    ("Is there a chair or a table?", "one kind of object"),
+])
+def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
+    with pytest.raises(ParseError) as err:
+        parse(question)
+    msg = str(err.value)
+    assert why in msg and "How many chairs are there?" in msg
+    assert isinstance(err.value, InputError)  # the CLI turns it into exit code 2
+
+
+def test_template_count_and_families():
+    assert len(TEMPLATES) >= 40
+    assert {t.family for t in TEMPLATES.values()} == {0, 1, 2, 3}
+    assert {t.hops for t in TEMPLATES.values()} >= {0, 1, 2, 3}
+
+
+def test_every_generator_concept_word_round_trips():
+    from clr3d_core.datagen.questions import DEFAULT_VOCABULARY
+    from clr3d_core.reason.lexicon import article, pluralize
+
+    from clr3d_core.reason.lexicon import ROOM_WORDS
+
+    assert not set(ROOM_WORDS) & set(DEFAULT_VOCABULARY)  # "is there a toilet" is an object
+    for word in DEFAULT_VOCABULARY + ("wardrobe", "tv stand", "washing machine"):
+        p = parse(f"How many {pluralize(word)} are there?")
+        assert p.to_text() == f"COUNT(FILTER[{word}]())", word
+        p = parse(f"Is there {article(word)} on top of the {word}?")
+        assert [s.args for s in p.steps if s.op == "FILTER"] == [(word,), (word,)], word
+
+
+def test_garbled_questions_never_raise_anything_but_parse_error():
+    rng = np.random.default_rng(0)
+    questions = [q for q, _ in _paraphrases()]
+    words = sorted({w for q in questions for w in q.replace("?", "").split()})
+    for _ in range(600):
+        toks = questions[int(rng.integers(len(questions)))].split()
+        for _ in range(int(rng.integers(1, 4))):
+            k = int(rng.integers(len(toks)))
+            toks[k:k + 1] = [] if rng.random() < 0.4 else [str(rng.choice(words))]
+            if not toks:
+                toks = [str(rng.choice(words))]
+        try:
+            parse(" ".join(toks))
+        except ParseError:
+            pass

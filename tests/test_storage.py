@@ -1,0 +1,56 @@
+"""Atomic writes keep the previous result until the new one is complete."""
+
+import json
+
+import numpy as np
+import pytest
+
+from clr3d_core import storage
+from clr3d_core.errors import OutputExistsError
+
+
+def test_write_json_replaces_atomically(tmp_path):
+    path = tmp_path / "a" / "b.json"
+    storage.write_json(path, {"v": 1})
+    storage.write_json(path, {"v": 2})
+    assert json.loads(path.read_text()) == {"v": 2}
+    assert [p.name for p in path.parent.iterdir()] == ["b.json"]
+
+
+def test_write_npz_roundtrip_without_pickle(tmp_path):
+    path = tmp_path / "x.npz"
+    storage.write_npz(path, a=np.arange(5))
+    with np.load(path, allow_pickle=False) as data:
+        assert data["a"].tolist() == [0, 1, 2, 3, 4]
+
+
+def test_atomic_folder_refuses_existing_and_keeps_it(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("old")
+    with pytest.raises(OutputExistsError) as exc:
+        with storage.atomic_folder(out):
+            pass
+    assert str(out) in str(exc.value)
+    assert (out / "keep.txt").read_text() == "old"
+
+
+def test_atomic_folder_failure_leaves_nothing(tmp_path):
+    out = tmp_path / "out"
+    with pytest.raises(RuntimeError):
+        with storage.atomic_folder(out) as tmp:
+            (tmp / "half.txt").write_text("partial")
+            raise RuntimeError("interrupted")
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_folder_overwrite_replaces_only_at_the_end(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    with storage.atomic_folder(out, overwrite=True) as tmp:
+        assert (out / "old.txt").exists()  # the old result stays until the new one is whole
+        (tmp / "new.txt").write_text("new")
+    assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
