@@ -1,6 +1,5 @@
 """`generate_scene`, `clr3d generate / dataset / demo`: scene folders that load back."""
 
-import importlib.util
 import json
 
 import numpy as np
@@ -8,7 +7,8 @@ import pytest
 from PIL import Image
 
 from clr3d_core.cli import main as cli
-from clr3d_core.datagen.dataset import DatasetConfig, generate_dataset, split_scenes
+from clr3d_core.datagen.dataset import DatasetConfig, generate_dataset
+from clr3d_core.datagen.splits import split_scenes
 from clr3d_core.datagen.generate import GenerateConfig, generate_scene, parse_size
 from clr3d_core.errors import Cancelled, InputError, OutputExistsError
 from clr3d_core.jobs import CancelToken
@@ -16,10 +16,6 @@ from clr3d_core.scene import load_scene
 from clr3d_core.scene.images import png16_to_depth
 
 from test_datagen_capture import make_two_rooms
-
-needs_house = pytest.mark.skipif(
-    importlib.util.find_spec("clr3d_core.datagen.house") is None,
-    reason="clr3d_core.datagen.house (build_house) is not written yet")
 
 TINY = dict(views=10, width=48, height=48)
 
@@ -62,6 +58,26 @@ def test_generated_folder_loads_back(scene):
         assert np.abs(depth - view.depth).max() <= 0.0006
         assert np.array_equal(np.asarray(Image.open(f.semantic_path)), view.ids)
         assert np.array_equal(np.asarray(Image.open(f.image_path)), view.color)
+
+
+def test_questions_are_written_and_answer_on_the_ground_truth(scene):
+    from clr3d_core.datagen.questions import read_questions
+    from clr3d_core.reason.executor import execute
+    from clr3d_core.reason.sceneview import GroundTruthView
+
+    out, result, _ = scene
+    data = load_scene(out)
+    assert data.questions_path is not None
+    questions = read_questions(data.questions_path)
+    assert len(questions) == result.questions > 0
+    view = GroundTruthView(data.ground_truth)
+    assert all(execute(q.program, view).answer == q.answer for q in questions)
+
+
+def test_no_questions_when_not_asked(tmp_path, house):
+    out = tmp_path / "s"
+    generate_scene(GenerateConfig(seed=3, questions=False, **TINY), out, house=house)
+    assert load_scene(out).questions_path is None
 
 
 def test_ground_truth_mesh_keeps_face_order(scene):
@@ -149,7 +165,6 @@ def test_split_is_7_1_2_and_deterministic():
 
 # ---------------------------------------------------------------- with the real house generator
 
-@needs_house
 @pytest.mark.parametrize("level", ["single-room", "multi-room", "house"])
 def test_each_level_generates_and_loads(tmp_path, level):
     out = tmp_path / level
@@ -176,7 +191,6 @@ def test_each_level_generates_and_loads(tmp_path, level):
         assert f.capture_point == p.capture_point
 
 
-@needs_house
 def test_cli_generate_json_and_force(tmp_path, capsys):
     out = tmp_path / "scene"
     args = ["generate", str(out), "--seed", "2", "--views", "6", "--size", "32x32", "--json"]
@@ -191,7 +205,6 @@ def test_cli_generate_json_and_force(tmp_path, capsys):
     assert cli.main(args + ["--force"]) == 0
 
 
-@needs_house
 def test_dataset_splits_and_resumes(tmp_path):
     cfg = DatasetConfig(scenes=3, scene=GenerateConfig(seed=7, views=4, width=32, height=32))
     first = generate_dataset(cfg, tmp_path / "ds")
@@ -208,7 +221,26 @@ def test_dataset_splits_and_resumes(tmp_path):
         generate_dataset(other, tmp_path / "ds")
 
 
-@needs_house
+def test_dataset_questions_carry_their_scene_split(tmp_path):
+    from clr3d_core.datagen.questions import read_questions
+
+    cfg = DatasetConfig(scenes=3, scene=GenerateConfig(seed=21, views=3, width=32, height=32))
+    result = generate_dataset(cfg, tmp_path / "ds")
+    splits = json.loads((tmp_path / "ds" / "splits.json").read_text())
+    split_of = {sid: name for name, ids in splits.items() for sid in ids}
+    questions = read_questions(tmp_path / "ds" / "questions.json")
+    assert len(questions) == result.questions > 0
+    assert {q.scene_id for q in questions} == set(result.scene_ids)
+    assert all(q.split == split_of[q.scene_id] for q in questions)
+    per_scene = sum(len(read_questions(tmp_path / "ds" / "scenes" / sid / "questions.json"))
+                    for sid in result.scene_ids)
+    assert len(questions) <= per_scene  # balancing over the dataset only removes questions
+    unseen = read_questions(tmp_path / "ds" / "questions_unseen.json")
+    assert len(unseen) == len(questions)
+    assert [q.question for q in unseen if q.split != "test"] == \
+        [q.question for q in questions if q.split != "test"]
+
+
 def test_demo_writes_pictures(tmp_path, capsys, monkeypatch):
     # the demo's default views are many; a smaller default keeps this test fast
     import clr3d_core.datagen.generate as gen
@@ -222,7 +254,6 @@ def test_demo_writes_pictures(tmp_path, capsys, monkeypatch):
     assert cli.main(["demo", "--out", str(tmp_path / "d")]) == 2
 
 
-@needs_house
 def test_cli_dataset_json(tmp_path, capsys):
     out = tmp_path / "ds"
     args = ["dataset", str(out), "--scenes", "2", "--seed", "11", "--views", "3", "--size",

@@ -30,7 +30,8 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
 def _describe(r: dict[str, Any]) -> str:
     s = r["splits"]
     return (f"{r['scenes']} scenes ({r['generated']} generated, {r['skipped']} already there), "
-            f"{r['frames']} views, split {s['train']}/{s['val']}/{s['test']} train/val/test, "
+            f"{r['frames']} views, {r['questions']} questions, "
+            f"split {s['train']}/{s['val']}/{s['test']} train/val/test, "
             f"{r['seconds']:.1f} s\n  -> {r['path']}")
 
 

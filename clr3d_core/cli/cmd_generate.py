@@ -17,6 +17,9 @@ def add_scene_arguments(p: argparse.ArgumentParser, views_help: str) -> None:
     p.add_argument("--views", type=int, default=None, metavar="N", help=views_help)
     p.add_argument("--size", default="256x256", metavar="WxH",
                    help="image size in pixels (90 degree horizontal field of view)")
+    p.add_argument("--no-questions", action="store_true",
+                   help="do not write questions.json (templated questions answered on the "
+                        "ground truth)")
 
 
 def scene_config(args: argparse.Namespace, seed: int | None = None, preview: bool = False):
@@ -25,7 +28,8 @@ def scene_config(args: argparse.Namespace, seed: int | None = None, preview: boo
 
     w, h = parse_size(args.size)
     return GenerateConfig(level=args.level, seed=args.seed if seed is None else seed,
-                          views=args.views, width=w, height=h, preview=preview)
+                          views=args.views, width=w, height=h, preview=preview,
+                          questions=not args.no_questions)
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
@@ -50,6 +54,8 @@ def describe_scene(r: dict[str, Any]) -> str:
     text = (f"{r['scene_id']} ({r['level']}): {r['frames']} views at {r['size']}, "
             f"{r['n_rooms']} room(s), {r['n_objects']} objects, {r['triangles']} triangles, "
             f"{r['seconds']:.1f} s\n  -> {r['path']}")
+    if r.get("questions"):
+        text += f"\n  {r['questions']} questions in questions.json"
     if r["frames"] < r["views"]:
         text += f"\n  only {r['frames']} of the {r['views']} views asked for pass the depth rule"
     for p in r.get("previews", []):

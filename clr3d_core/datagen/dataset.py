@@ -6,6 +6,10 @@ Layout of a dataset folder::
     scenes/<scene_id>/       one scene folder per scene (see :mod:`clr3d_core.datagen.writer`);
                              scene i uses seed ``seed + i``
     splits.json              {"train": [scene_id, ...], "val": [...], "test": [...]}
+    questions.json           every scene's questions, answers balanced per template over the
+                             dataset, each with its scene's split (when scenes have questions)
+    questions_unseen.json    the same with the test split's concept words replaced by synonyms
+                             never used in training (the "unseen concepts" split)
 
 Every scene folder is written atomically, so a scene folder that exists is complete: running the
 same dataset again skips the scenes already there (resume after an interruption) and adds
@@ -22,17 +26,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from .. import storage
 from ..errors import InputError, OutputExistsError
 from ..jobs import CancelToken, Progress, check, report
 from .generate import GenerateConfig
+from .splits import split_scenes
 
 log = logging.getLogger(__name__)
 
-SPLITS = ("train", "val", "test")
-SPLIT_RATIOS = (0.7, 0.1, 0.2)
 """Fractions of scenes in train, val and test (the benchmark's 7:1:2)."""
 
 _FORMAT = "clr3d-dataset"
@@ -60,24 +62,6 @@ class DatasetConfig:
                 "views": s.n_views, "size": f"{s.width}x{s.height}", "scenes": self.scenes}
 
 
-def split_scenes(scene_ids: list[str], seed: int,
-                 ratios: tuple[float, float, float] = SPLIT_RATIOS) -> dict[str, list[str]]:
-    """Deterministic split of ``scene_ids`` by a seeded shuffle, cut in ``ratios``.
-
-    The counts are the largest-remainder rounding of ``ratios * n`` (10 scenes: 7 / 1 / 2).
-    """
-    ids = sorted(scene_ids)
-    n = len(ids)
-    exact = np.asarray(ratios, dtype=np.float64) / sum(ratios) * n
-    counts = np.floor(exact).astype(int)
-    for i in np.argsort(-(exact - counts), kind="stable")[: n - counts.sum()]:
-        counts[i] += 1
-    order = np.random.default_rng(seed).permutation(n)
-    shuffled = [ids[i] for i in order]
-    cut = np.concatenate([[0], np.cumsum(counts)])
-    return {name: sorted(shuffled[cut[k]:cut[k + 1]]) for k, name in enumerate(SPLITS)}
-
-
 @dataclass(frozen=True)
 class DatasetResult:
     path: Path
@@ -87,12 +71,13 @@ class DatasetResult:
     frames: int
     splits: dict[str, list[str]]
     seconds: float
+    questions: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {"path": str(self.path), "scenes": len(self.scene_ids),
                 "generated": self.generated, "skipped": self.skipped, "frames": self.frames,
                 "splits": {k: len(v) for k, v in self.splits.items()},
-                "seconds": round(self.seconds, 3)}
+                "seconds": round(self.seconds, 3), "questions": self.questions}
 
 
 def _check_out(out: Path, manifest: dict[str, Any], overwrite: bool) -> bool:
@@ -121,6 +106,27 @@ def _frame_count(scene: Path) -> int:
         return len(json.loads((scene / "transforms.json").read_text())["frames"])
     except (OSError, ValueError, KeyError, TypeError):
         return 0
+
+
+def _merge_questions(out: Path, scene_ids: list[str], splits: dict[str, list[str]],
+                     seed: int) -> int:
+    """Write the dataset's questions.json and questions_unseen.json; returns the count."""
+    from ..scene.folder import QUESTIONS_JSON
+    from .questions import (assign_splits, balance_answers, log_answer_entropy, read_questions,
+                            unseen_concepts, write_questions)
+
+    questions = []
+    for scene_id in scene_ids:
+        path = out / "scenes" / scene_id / QUESTIONS_JSON
+        if path.is_file():
+            questions += read_questions(path)
+        else:
+            log.warning("scene %s has no %s", scene_id, QUESTIONS_JSON)
+    questions = assign_splits(balance_answers(questions, seed), splits)
+    log_answer_entropy(questions)
+    write_questions(out / QUESTIONS_JSON, questions, overwrite=True)
+    write_questions(out / "questions_unseen.json", unseen_concepts(questions), overwrite=True)
+    return len(questions)
 
 
 def generate_dataset(cfg: DatasetConfig, out: str | Path, progress: Progress | None = None,
@@ -159,5 +165,7 @@ def generate_dataset(cfg: DatasetConfig, out: str | Path, progress: Progress | N
     report(progress, cfg.scenes, cfg.scenes)
     splits = split_scenes(ids, cfg.scene.seed)
     storage.write_json(out / "splits.json", splits)
+    n_questions = _merge_questions(out, ids, splits, cfg.scene.seed) if cfg.scene.questions else 0
     return DatasetResult(path=out, scene_ids=tuple(ids), generated=generated, skipped=skipped,
-                         frames=frames, splits=splits, seconds=time.perf_counter() - t0)
+                         frames=frames, splits=splits, seconds=time.perf_counter() - t0,
+                         questions=n_questions)

@@ -50,6 +50,8 @@ class GenerateConfig:
     width: int = _help("image width (px)", 256)
     height: int = _help("image height (px)", 256)
     preview: bool = _help("also write preview/floorplan.png and preview/views.png", False)
+    questions: bool = _help("also write questions.json: templated questions about the ground "
+                            "truth, answered on it", True)
     agent: AgentConfig = _help("how the camera agent explores", AgentConfig())
     shading: ShadingConfig = _help("how the ray caster shades", ShadingConfig())
 
@@ -114,6 +116,7 @@ class GenerateResult:
     height: int
     seconds: float
     previews: tuple[Path, ...] = ()
+    questions: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {"path": str(self.path), "scene_id": self.scene_id, "level": self.level,
@@ -122,7 +125,7 @@ class GenerateResult:
                 "triangles": self.triangles, "capture_points": self.capture_points,
                 "points_visited": self.points_visited,
                 "size": f"{self.width}x{self.height}", "seconds": round(self.seconds, 3),
-                "previews": [str(p) for p in self.previews]}
+                "previews": [str(p) for p in self.previews], "questions": self.questions}
 
 
 def _sample_slots(n_views: int, k: int) -> set[int]:
@@ -171,7 +174,13 @@ def generate_scene(cfg: GenerateConfig, out: str | Path, progress: Progress | No
         if not writer.frames:
             raise SceneError(f"no view of scene {gt.scene_id} passes the depth rule")
         check(cancel)
-        writer.finish(house)
+        questions = None
+        if cfg.questions:
+            from .questions import QuestionConfig, generate_questions
+
+            report(progress, len(writer.frames), n_views, "writing questions")
+            questions = generate_questions(gt, cfg.seed, QuestionConfig())
+        writer.finish(house, questions)
         previews: tuple[Path, ...] = ()
         if cfg.preview:
             plan, sheet = write_previews(tmp / "preview", gt, explorer.grid, explorer.route(),
@@ -186,4 +195,5 @@ def generate_scene(cfg: GenerateConfig, out: str | Path, progress: Progress | No
         n_rooms=len(gt.rooms), triangles=renderer.n_triangles,
         capture_points=len({f.capture_point for f in writer.frames}),
         points_visited=len(explorer.points), width=cfg.width,
-        height=cfg.height, seconds=seconds, previews=previews)
+        height=cfg.height, seconds=seconds, previews=previews,
+        questions=len(questions) if questions is not None else 0)

@@ -38,6 +38,7 @@ from ..reason.relations import CONTACT_RELATIONS
 from ..reason.sceneview import GroundTruthView, SceneView, normalize_concept
 from ..scene.structures import GroundTruth
 from ..storage import write_json
+from .splits import SPLIT_RATIOS, split_scenes
 from . import templates_concepts, templates_relations  # noqa: F401  (register templates)
 from .templates import FAMILIES, TEMPLATES, Slots
 
@@ -249,22 +250,18 @@ def balance_answers(questions: list[Question], rng: np.random.Generator | int,
     return [q for i, q in enumerate(questions) if i in keep]
 
 
-def split_by_scene(questions: list[Question], rng: np.random.Generator | int,
-                   ratios: tuple[float, float, float] = (0.7, 0.1, 0.2)) -> list[Question]:
-    """Assign train/val/test by scene (7:1:2 by default): no scene is in two splits."""
-    if len(ratios) != 3 or min(ratios) < 0 or sum(ratios) <= 0:
-        raise InputError(f"split ratios must be three non-negative numbers, not {ratios}")
-    rng = np.random.default_rng(rng)
-    scenes = sorted({q.scene_id for q in questions})
-    rng.shuffle(scenes)
-    r = np.asarray(ratios, float) / sum(ratios)
-    n = len(scenes)
-    n_test = max(1, round(r[2] * n)) if n >= 3 and r[2] > 0 else round(r[2] * n)
-    n_val = max(1, round(r[1] * n)) if n >= 3 and r[1] > 0 else round(r[1] * n)
-    n_train = n - n_test - n_val
-    split = {s: ("train" if k < n_train else "val" if k < n_train + n_val else "test")
-             for k, s in enumerate(scenes)}
-    return [replace(q, split=split[q.scene_id]) for q in questions]
+def split_by_scene(questions: list[Question], seed: int,
+                   ratios: tuple[float, float, float] = SPLIT_RATIOS) -> list[Question]:
+    """Assign train/val/test by scene (7:1:2 by default, :func:`~.splits.split_scenes`): no
+    scene is in two splits."""
+    splits = split_scenes(sorted({q.scene_id for q in questions}), seed, ratios)
+    return assign_splits(questions, splits)
+
+
+def assign_splits(questions: list[Question], splits: dict[str, list[str]]) -> list[Question]:
+    """Set each question's ``split`` from ``splits`` (split name -> scene ids)."""
+    of_scene = {scene: name for name, scenes in splits.items() for scene in scenes}
+    return [replace(q, split=of_scene.get(q.scene_id, "")) for q in questions]
 
 
 def _swap_words(text: str, mapping: dict[str, str], vocabulary: tuple[str, ...]) -> str:

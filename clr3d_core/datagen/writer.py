@@ -11,6 +11,7 @@ module calls)::
     scene.json               ground truth (rooms, objects, structures; ``mesh`` = gt/mesh.ply)
     gt/mesh.ply              the whole coloured house mesh, faces in ``House.mesh`` order, so that
                              every record's ``mesh_faces`` range indexes it
+    questions.json           3DMV-VQA-style questions about the ground truth (when asked for)
 
 :class:`SceneWriter` writes frames one at a time as they are rendered (a house scene does not fit
 in memory as images) into a folder that should be the temporary folder of
@@ -90,16 +91,22 @@ class SceneWriter:
         self.frames.append(frame)
         return frame
 
-    def finish(self, house: House) -> None:
-        """Write transforms.json, semantic.json, scene.json and gt/mesh.ply."""
+    def finish(self, house: House, questions: list | None = None) -> None:
+        """Write transforms.json, semantic.json, scene.json, gt/mesh.ply and, if ``questions``
+        (a list of :class:`~clr3d_core.datagen.questions.Question`) is given, questions.json."""
+        from ..scene.folder import QUESTIONS_JSON, SCENE_JSON, SEMANTIC_JSON, TRANSFORMS_JSON
         from ..scene.ground_truth import write_ground_truth, write_semantic_json
         from ..scene.transforms import write_transforms_json
 
         if not self.frames:
             raise ValueError("a scene folder needs at least one frame")
-        write_transforms_json(self.root / "transforms.json", self.frames, self.root)
+        write_transforms_json(self.root / TRANSFORMS_JSON, self.frames, self.root)
         gt = dataclasses.replace(house.ground_truth, mesh_path=self.root / MESH_PATH)
-        write_semantic_json(self.root / "semantic.json", gt.labels())
-        write_ground_truth(self.root / "scene.json", gt)
+        write_semantic_json(self.root / SEMANTIC_JSON, gt.labels())
+        write_ground_truth(self.root / SCENE_JSON, gt)
         storage.write_bytes(self.root / MESH_PATH, mesh_ply_bytes(house.mesh))
+        if questions is not None:
+            from .questions import write_questions
+
+            write_questions(self.root / QUESTIONS_JSON, questions)
         log.debug("wrote %d frames to %s", len(self.frames), self.root)

@@ -45,6 +45,8 @@ class FieldConfig:
                                            "below this skip the colour lookup")
     occupancy_threshold: float = _f(1e-3, "a voxel is occupied when its one-voxel alpha exceeds "
                                           "this; empty space is skipped by marching")
+    shrink_threshold: float = _f(1e-3, "RGB-only progressive scaling: the finer grid covers the "
+                                       "nodes whose one-voxel alpha exceeds this")
     occupancy_every: int = _f(100, "refresh the occupancy mask every this many steps")
     init_truncation: float = _f(0.12, "depth-guided init: truncation of the averaged projected "
                                       "signed distances, metres")
@@ -86,17 +88,15 @@ class FieldConfig:
 PRESETS: dict[str, tuple[FieldConfig, FieldConfig]] = {
     "fast": (
         FieldConfig(voxel_size=0.04, iterations=500, rays_per_step=8192),
-        FieldConfig(voxel_size=0.05, coarse_levels=1, upsample_at=(1500,), colour_mode="rgb",
-                    occupancy_threshold=1e-4,
-                    iterations=4000, rays_per_step=4096, alpha_init=1e-3, tv_weight=1e-4,
-                    lr_decay=0.1, occupancy_every=250),
+        FieldConfig(voxel_size=0.05, coarse_levels=1, upsample_at=(1000,), colour_mode="rgb",
+                    occupancy_threshold=1e-5, alpha_init=1e-4, far=5.0, iterations=3000,
+                    rays_per_step=2048, tv_weight=1e-4, occupancy_every=250),
     ),
     "quality": (
         FieldConfig(voxel_size=0.025, iterations=2000, rays_per_step=8192, colour_mode="mlp"),
-        FieldConfig(voxel_size=0.04, coarse_levels=1, upsample_at=(3000,), colour_mode="mlp",
-                    occupancy_threshold=1e-4,
-                    iterations=10000, rays_per_step=4096, alpha_init=1e-3, tv_weight=1e-4,
-                    occupancy_every=250),
+        FieldConfig(voxel_size=0.04, coarse_levels=1, upsample_at=(2000,), colour_mode="mlp",
+                    occupancy_threshold=1e-5, alpha_init=1e-4, far=5.0, iterations=8000,
+                    rays_per_step=4096, tv_weight=1e-4, occupancy_every=250),
     ),
 }
 

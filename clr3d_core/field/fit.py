@@ -111,6 +111,24 @@ def _optimiser(field, cfg: FieldConfig):
     return torch.optim.Adam(groups, betas=(0.9, 0.99), fused=fused)
 
 
+def _progressive_scaling(fld, cfg: FieldConfig, shrink: bool) -> None:
+    """Halve the voxel size; with ``shrink`` (RGB-only, whose first box comes from the camera
+    frusta) the new grid also shrinks to the box of what the coarse grid found occupied (as
+    DVGO's fine stage does)."""
+    if not shrink:
+        fld.upsample()
+        return
+    box = fld.occupied_bounds(cfg.shrink_threshold)
+    old = fld.geometry
+    if box is None:
+        fld.upsample()
+        return
+    margin = cfg.bounds_margin + old.voxel_size
+    box = np.stack([np.maximum(box[0] - margin, old.bounds[0]),
+                    np.minimum(box[1] + margin, old.bounds[1])])
+    fld.regrid(GridGeometry.from_bounds(box, old.voxel_size / 2.0))
+
+
 def initial_geometry(train: FrameData, cfg: FieldConfig, depth_guided: bool) -> GridGeometry:
     """The coarsest grid of the fit: bounds from depth (or camera frusta), coarse spacing."""
     bounds = (depth_bounds(train, cfg.bounds_margin) if depth_guided
@@ -179,9 +197,10 @@ def fit(data: FrameData, cfg: FieldConfig, split: Split | None = None,
     for step in range(start, cfg.iterations):
         check(cancel)
         if step in cfg.upsample_at and fld.geometry.voxel_size > cfg.voxel_size * 1.01:
-            fld.upsample()
+            _progressive_scaling(fld, cfg, shrink=not depth_guided)
             opt = _optimiser(fld, cfg)
-            log.info("step %d: upsampled to %s", step, fld.geometry.shape)
+            log.info("step %d: upsampled to %s at %.3f m", step, fld.geometry.shape,
+                     fld.geometry.voxel_size)
         if step > start and step % cfg.occupancy_every == 0:
             fld.update_occupancy(cfg.occupancy_threshold)
         decay = cfg.lr_decay ** (step / max(cfg.iterations, 1))

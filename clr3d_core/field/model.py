@@ -128,6 +128,38 @@ def _build_module():
             self.geometry = old.upsampled()
             self.occupancy = occ
 
+        def regrid(self, geometry: GridGeometry) -> None:
+            """Move the field onto another grid (tables resampled trilinearly; nodes outside
+            the old box become empty)."""
+            from .grid import corners
+
+            new_d, new_c, new_o = [], [], []
+            pts = torch.as_tensor(geometry.node_points(), dtype=torch.float32,
+                                  device=self.density.device)
+            with torch.no_grad():
+                for start in range(0, len(pts), 1 << 20):
+                    c = corners(self.geometry, pts[start:start + (1 << 20)])
+                    d = lookup(self.density, c)
+                    d[~c.inside] = -20.0
+                    new_d.append(d)
+                    new_c.append(lookup(self.colour, c))
+                    new_o.append(self.occupied(c) & c.inside)
+            self.density = nn.Parameter(torch.cat(new_d))
+            self.colour = nn.Parameter(torch.cat(new_c))
+            self.occupancy = torch.cat(new_o)
+            self.geometry = geometry
+
+        def occupied_bounds(self, threshold: float) -> np.ndarray | None:
+            """(2, 3) world box of the nodes whose one-voxel alpha exceeds ``threshold``."""
+            with torch.no_grad():
+                alpha = 1.0 - torch.exp(-self.node_sigma())
+                ijk = (alpha > threshold).nonzero()
+            if len(ijk) == 0:
+                return None
+            g = self.geometry
+            ijk = ijk.cpu().numpy()
+            return np.asarray(g.origin) + np.stack([ijk.min(0), ijk.max(0)]) * g.voxel_size
+
         def total_variation(self):
             """Mean squared difference of neighbouring nodes of density and colour (scalar)."""
             shape = self.geometry.shape
