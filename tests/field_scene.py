@@ -122,3 +122,22 @@ def make_frames(size=48, n_points=2, yaws=12, seed=0):
     data = FrameData(np.stack(imgs), np.repeat(K[None], n, 0), np.stack(c2ws),
                      np.stack(depths), np.array(points), tuple(f"f{i}" for i in range(n)))
     return data, np.stack(labels), room
+
+
+class one_torch_thread:
+    """Context manager: run torch on one thread, then restore the previous count.
+
+    The tests' problems are tiny; on a shared 2-core machine a second thread mostly waits.
+    """
+
+    def __enter__(self):
+        import torch
+
+        self._old = torch.get_num_threads()
+        torch.set_num_threads(1)
+        return self
+
+    def __exit__(self, *exc):
+        import torch
+
+        torch.set_num_threads(self._old)

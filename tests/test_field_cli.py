@@ -5,6 +5,13 @@ import json
 import pytest
 
 from clr3d_core.cli.main import main
+from field_scene import one_torch_thread
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _threads():
+    with one_torch_thread():
+        yield
 
 
 @pytest.fixture(scope="module")
@@ -20,8 +27,8 @@ def _json(capsys):
 
 
 def test_fit_writes_a_resumable_checkpoint(scene, capsys):
-    assert main(["fit", str(scene), "--iterations", "2", "--holdout", "4", "--threads", "2",
-                 "--json"]) == 0
+    assert main(["fit", str(scene), "--iterations", "2", "--holdout", "4", "--threads", "1",
+                 "--voxel", "0.12", "--json"]) == 0
     r = _json(capsys)
     for key in ("seconds", "psnr_heldout", "depth_err_median_m", "grid_shape", "peak_rss_mb",
                 "psnr_novel", "depth_err_novel_m"):
@@ -30,14 +37,16 @@ def test_fit_writes_a_resumable_checkpoint(scene, capsys):
     assert r["n_heldout"] == 4 and len(r["grid_shape"]) == 3 and r["psnr_heldout"] > 10
     ckpt = scene / ".clr3d" / "field" / "field.npz"
     assert ckpt.is_file() and (ckpt.parent / "metrics.json").is_file()
-    # a second run resumes (here: nothing left to do) instead of overwriting
-    assert main(["fit", str(scene), "--iterations", "3", "--holdout", "4", "--json"]) == 0
+    # a second run resumes from step 2 instead of overwriting
+    assert main(["fit", str(scene), "--iterations", "3", "--holdout", "4", "--voxel", "0.12",
+                 "--json"]) == 0
     assert _json(capsys)["resumed_from"] == 2
     # another mode needs --restart
-    assert main(["fit", str(scene), "--rgb-only", "--iterations", "2", "--json"]) == 2
+    assert main(["fit", str(scene), "--rgb-only", "--iterations", "2", "--voxel", "0.12",
+                 "--json"]) == 2
     assert "--restart" in capsys.readouterr().err
     assert main(["fit", str(scene), "--rgb-only", "--iterations", "2", "--holdout", "4",
-                 "--restart", "--json"]) == 0
+                 "--voxel", "0.12", "--restart", "--json"]) == 0
     r = _json(capsys)
     assert r["mode"] == "rgb-only" and r["resumed_from"] is None
 
@@ -51,7 +60,7 @@ def test_fit_refuses_bad_input(tmp_path, scene, capsys):
 def test_bench_fit_reports_field_and_tsdf(scene, capsys, tmp_path):
     out = tmp_path / "bench.json"
     assert main(["bench", "fit", str(scene), "--iterations", "2", "--holdout", "4", "--json",
-                 "--out", str(out)]) == 0
+                 "--voxel", "0.12", "--chamfer-samples", "5000", "--out", str(out)]) == 0
     r = _json(capsys)
     assert r["benchmark"] == "fit"
     for side in ("field", "tsdf"):

@@ -9,21 +9,26 @@ from clr3d_core.field import (FieldConfig, extract_mesh, fit, load_checkpoint, p
                               render_camera, save_checkpoint, split_frames)
 from clr3d_core.field.evaluate import psnr
 from clr3d_core.jobs import CancelToken
-from field_scene import make_frames
+from field_scene import make_frames, one_torch_thread
 
 TINY = FieldConfig(voxel_size=0.06, iterations=2, rays_per_step=256, checkpoint_every=1000)
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _threads():
+    with one_torch_thread():
+        yield
+
+
 @pytest.fixture(scope="module")
 def room():
-    torch.set_num_threads(2)
     return make_frames(size=48)
 
 
 @pytest.fixture(scope="module")
 def fitted(room):
     data, _, _ = room
-    cfg = TINY.replace(iterations=120, rays_per_step=2048)
+    cfg = TINY.replace(iterations=80, rays_per_step=2048)
     return fit(data, cfg, split_frames(data, 8))
 
 
@@ -142,3 +147,14 @@ def test_presets_and_config_validation():
         FieldConfig(coarse_levels=1)
     with pytest.raises(InputError, match="holdout"):
         split_frames(make_frames(size=32, n_points=1, yaws=4)[0], 1)
+
+
+def test_split_holds_out_frames_and_capture_points(room):
+    data = room[0]  # 2 capture points x 12 yaws
+    s = split_frames(data, 8)
+    assert s.heldout == (7, 15, 23) and s.novel == () and len(s.train) == 21
+    s = split_frames(data, 8, novel_every=2)  # point 1 = frames 12..23 held out whole
+    assert s.novel == tuple(range(12, 24)) and s.heldout == (7,)
+    assert not set(s.train) & set(range(12, 24)) and 7 not in s.train
+    with pytest.raises(InputError, match="novel"):
+        split_frames(data, 8, novel_every=1)

@@ -7,15 +7,20 @@ import torch
 from clr3d_core.errors import InputError, SceneError
 from clr3d_core.features import fuse_features, load_feature_grid, refine_l1, save_feature_grid
 from clr3d_core.field import FieldConfig, fit, split_frames
-from field_scene import N_LABELS, make_frames
+from field_scene import N_LABELS, make_frames, one_torch_thread
 
 # depth-guided initialisation only: fusion needs a density, not a polished one
 CFG = FieldConfig(voxel_size=0.06, iterations=0, checkpoint_every=1000)
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _threads():
+    with one_torch_thread():
+        yield
+
+
 @pytest.fixture(scope="module")
 def scene():
-    torch.set_num_threads(2)
     data, labels, room = make_frames(size=48)
     res = fit(data, CFG, split_frames(data, 0), evaluate=False)
     onehot = np.eye(N_LABELS, dtype=np.float32)[labels]
@@ -50,7 +55,7 @@ def test_weighted_mean_is_the_l2_minimiser(scene):
     data, onehot, _, field = scene
     sub = data.subset(range(6))
     maps = np.random.default_rng(0).normal(size=(6, 12, 12, 5)).astype(np.float32)
-    grid = fuse_features(field, sub, maps, CFG)
+    grid = fuse_features(field, sub, maps, CFG, min_weight=0.0)  # the exact L2 loss below
     slot_of = torch.full((field.geometry.n_nodes,), -1, dtype=torch.int64)
     slot_of[torch.from_numpy(grid.rows)] = torch.arange(len(grid.rows))
 

@@ -54,3 +54,18 @@ def test_atomic_folder_overwrite_replaces_only_at_the_end(tmp_path):
         (tmp / "new.txt").write_text("new")
     assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_written_files_and_folders_get_ordinary_permissions(tmp_path):
+    import os
+    import stat
+
+    mask = os.umask(0o022)
+    try:
+        storage.write_text(tmp_path / "f.txt", "x")
+        with storage.atomic_folder(tmp_path / "d") as tmp:
+            (tmp / "inner.txt").write_text("y")
+    finally:
+        os.umask(mask)
+    assert stat.S_IMODE((tmp_path / "f.txt").stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "d").stat().st_mode) == 0o755

@@ -37,7 +37,8 @@ def _describe(r: dict[str, Any]) -> str:
 
 COMMAND = Command(
     name="dataset",
-    help="Generate many procedural scenes with a 7:1:2 train/val/test split by scene.",
+    help="generate many procedural scenes, a 7:1:2 train/val/test split by scene and their "
+         "questions",
     add_arguments=_add_arguments,
     run=_run,
     describe=_describe,

@@ -37,7 +37,7 @@ def _describe(r: dict[str, Any]) -> str:
 
 COMMAND = Command(
     name="demo",
-    help="Run the demo: generate a small scene and write its preview pictures.",
+    help="run the demo: generate a small scene and write its preview pictures",
     add_arguments=_add_arguments,
     run=_run,
     describe=_describe,

@@ -30,8 +30,13 @@ def add_field_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--holdout", type=int, default=8, metavar="N",
                         help="hold out every N-th frame for evaluation (0: train on all; "
                              "default 8)")
+    parser.add_argument("--novel-points", type=int, default=0, metavar="N",
+                        help="also hold out every N-th capture point entirely, to score views "
+                             "from places no training frame was taken (psnr_novel; default 0)")
     parser.add_argument("--iterations", type=int, default=None, metavar="N",
                         help="override the preset's number of optimisation steps")
+    parser.add_argument("--voxel", type=float, default=None, metavar="M",
+                        help="override the preset's final voxel size, metres")
     parser.add_argument("--threads", type=int, default=None, metavar="N",
                         help="torch CPU threads (default: torch's choice)")
 
@@ -57,18 +62,23 @@ def prepare(args: argparse.Namespace):
         raise InputError(f"--device must be cpu or cuda, not {args.device!r}")
     scene = load_scene(args.scene)
     data = frame_data_from_scene(scene)
-    split = split_frames(data, args.holdout)
+    split = split_frames(data, args.holdout, args.novel_points)
     cfg = preset(args.preset, rgb_only=args.rgb_only or not data.has_depth)
     if args.iterations is not None:
         if args.iterations < 0:
             raise InputError(f"--iterations must be >= 0, got {args.iterations}")
         cfg = cfg.replace(iterations=args.iterations)
+    if args.voxel is not None:
+        if not args.voxel > 0:
+            raise InputError(f"--voxel must be > 0, got {args.voxel}")
+        cfg = cfg.replace(voxel_size=args.voxel)
     return scene, data, split, cfg
 
 
 def result_figures(res) -> dict[str, Any]:
     """The figures of a :class:`~clr3d_core.field.FieldResult` as JSON-ready values."""
-    return {"mode": res.mode, "seconds": round(res.seconds, 2), **res.metrics,
+    return {"mode": res.mode, "seconds": round(res.seconds, 2),
+            "cpu_seconds": round(res.cpu_seconds, 2), **res.metrics,
             "grid_shape": list(res.grid_shape), "voxel_size_m": res.field.geometry.voxel_size,
             "steps": res.steps, "eval_seconds": round(res.eval_seconds, 2),
             "n_train": len(res.split.train)}
@@ -84,6 +94,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from ..field import checkpoint_path, fit
     from ..storage import write_json
 
+    from ..poses import ensure_poses
+
+    with ProgressBar("poses") as bar:
+        ensure_poses(args.scene, progress=bar)  # an images-only folder gets SfM poses first
     scene, data, split, cfg = prepare(args)
     ckpt = checkpoint_path(scene.root)
     with ProgressBar("fit", enabled=True) as bar:

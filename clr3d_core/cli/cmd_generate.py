@@ -65,8 +65,8 @@ def describe_scene(r: dict[str, Any]) -> str:
 
 COMMAND = Command(
     name="generate",
-    help="Generate a procedural indoor scene (house, agent capture, ground truth) as a scene "
-         "folder.",
+    help="generate a procedural indoor scene (house, agent capture, ground truth, questions) "
+         "as a scene folder",
     add_arguments=_add_arguments,
     run=_run,
     describe=describe_scene,

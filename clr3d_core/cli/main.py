@@ -23,7 +23,11 @@ COMMAND_MODULES = (
     "dataset",
     "demo",
     "fit",
+    "poses",
     "bench",
+    "segment",
+    "train",
+    "ground",
 )
 
 log = logging.getLogger("clr3d")

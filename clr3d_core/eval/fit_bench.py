@@ -25,6 +25,8 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     add_field_arguments(parser)
     parser.add_argument("--tsdf-voxel", type=float, default=0.02, metavar="M",
                         help="voxel size of the TSDF baseline, metres (default 0.02)")
+    parser.add_argument("--chamfer-samples", type=int, default=200_000, metavar="N",
+                        help="surface points sampled per mesh for the Chamfer distance")
     parser.add_argument("--out", default=None, metavar="FILE",
                         help="also write the figures to this JSON file (refused if it exists)")
 
@@ -74,7 +76,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
     from ..cli.cmd_fit import peak_rss_mb, prepare, result_figures
     from ..cli.command import ProgressBar
-    from ..errors import OutputExistsError
+    from ..errors import OutputExistsError, SceneError
     from ..field import extract_mesh, fit
     from ..storage import write_json
     from .surface_metrics import mesh_chamfer
@@ -86,16 +88,23 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         res = fit(data, cfg, split, progress=bar, rgb_only=args.rgb_only, device=args.device)
     field_fig = result_figures(res)
     gt = _gt_mesh(scene)
-    field_mesh = extract_mesh(res.field)
-    if gt is not None:
-        field_fig.update(_round(mesh_chamfer(field_mesh.vertices, field_mesh.faces, *gt)))
+    try:
+        field_mesh = extract_mesh(res.field)
+    except SceneError as exc:  # no iso-surface yet (a short RGB-only fit): no Chamfer figure
+        log.warning("no field mesh for the Chamfer distance: %s", exc)
+        field_mesh = None
+        field_fig["chamfer_m"] = None
+    if gt is not None and field_mesh is not None:
+        field_fig.update(_round(mesh_chamfer(field_mesh.vertices, field_mesh.faces, *gt,
+                                              n=args.chamfer_samples)))
     result: dict[str, Any] = {"scene": str(scene.root), "frames": data.n,
                               "size": f"{data.hw[1]}x{data.hw[0]}", "preset": args.preset,
                               "field": field_fig, "tsdf": None, "ratios": None}
     if data.has_depth:
         tsdf_fig, tsdf_mesh = tsdf_figures(data, split, args.tsdf_voxel)
         if gt is not None:
-            tsdf_fig.update(_round(mesh_chamfer(tsdf_mesh.vertices, tsdf_mesh.faces, *gt)))
+            tsdf_fig.update(_round(mesh_chamfer(tsdf_mesh.vertices, tsdf_mesh.faces, *gt,
+                                                 n=args.chamfer_samples)))
         result["tsdf"] = tsdf_fig
         f, t = field_fig, tsdf_fig
         result["ratios"] = {

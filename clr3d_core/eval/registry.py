@@ -17,6 +17,9 @@ from typing import Any
 # Modules that define benchmarks (each calls ``register`` at import time).
 BENCHMARK_MODULES = (
     "clr3d_core.eval.fit_bench",
+    "clr3d_core.eval.poses_bench",
+    "clr3d_core.eval.segment_bench",
+    "clr3d_core.eval.ground_bench",
 )
 
 

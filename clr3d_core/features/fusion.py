@@ -100,10 +100,12 @@ def _resample_depth(depth: np.ndarray, feat_hw) -> np.ndarray:
     return depth[v][:, u]
 
 
-def _frame_samples(field, data: FrameData, i: int, feat_hw, slot_of, cfg, guide, chunk: int):
+def _frame_samples(field, data: FrameData, i: int, feat_hw, slot_of, cfg, guide, chunk: int,
+                   min_weight: float = 0.0):
     """Yield (ray index (n,), slot (n,), weight (n,)) per chunk of frame ``i``'s feature rays.
 
-    Samples with the same ray and node are merged (weights summed).
+    Samples with the same ray and node are merged (weights summed); samples whose rendering
+    weight is at most ``min_weight`` (and ``cfg.fast_alpha_threshold``) are dropped.
     """
     import torch
 
@@ -134,7 +136,7 @@ def _frame_samples(field, data: FrameData, i: int, feat_hw, slot_of, cfg, guide,
         alpha = torch.zeros(r * s).index_put((keep,), a).view(r, s)
         trans = torch.cumprod(torch.cat([torch.ones(r, 1), 1 - alpha + 1e-10], 1), 1)[:, :-1]
         w = (alpha * trans).reshape(-1)
-        sel = (w > cfg.fast_alpha_threshold).nonzero().squeeze(1)
+        sel = (w > max(cfg.fast_alpha_threshold, min_weight)).nonzero().squeeze(1)
         ijk = torch.round((pts[sel] - origin) / g.voxel_size).long()
         ijk = torch.minimum(ijk.clamp_min(0), shape - 1)
         slot = slot_of[(ijk[:, 0] * ny + ijk[:, 1]) * nz + ijk[:, 2]]
@@ -169,7 +171,7 @@ def _check_maps(feature_maps, data: FrameData) -> tuple[int, int, int]:
 
 def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
                   progress: Progress | None = None, cancel: CancelToken | None = None,
-                  chunk: int = 8192) -> FeatureGrid:
+                  chunk: int = 8192, min_weight: float = 1e-2) -> FeatureGrid:
     """Closed-form fusion of per-pixel features into the field's occupied voxels.
 
     Parameters
@@ -180,6 +182,8 @@ def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
         array, read one frame at a time so a memory map works).
     cfg : the :class:`~clr3d_core.field.FieldConfig` (band, band_samples, fast_alpha_threshold).
     guide : a :class:`~clr3d_core.field.views.SurfaceGuide`, used without depth (built if None).
+    min_weight : samples with a rendering weight at most this are left out (they barely move
+        the mean, and each kept sample costs a D-wide gather and scatter).
 
     Returns
     -------
@@ -202,7 +206,7 @@ def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
             check(cancel)
             fmap = torch.as_tensor(np.asarray(feature_maps[i], dtype=np.float32)).reshape(-1, dim)
             for ray, slot, wt in _frame_samples(field, data, i, (h, w), slot_of, cfg, guide,
-                                                chunk):
+                                                chunk, min_weight):
                 acc.index_add_(0, slot, fmap[ray] * wt[:, None])
                 wsum.index_add_(0, slot, wt)
             report(progress, i + 1, data.n, "fusing features")

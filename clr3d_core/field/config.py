@@ -84,18 +84,22 @@ class FieldConfig:
 
 
 # Named presets. Each is (depth-guided config, RGB-only config): the RGB-only path has no depth
-# to initialise from, so it starts coarse, marches whole rays and needs many more steps.
+# to initialise from, so it starts coarse, marches whole rays and needs many more steps. Its
+# low-alpha skipping threshold starts below the initial sample weights (alpha_init * step):
+# otherwise no sample would get a colour, and no gradient would reach either grid.
 PRESETS: dict[str, tuple[FieldConfig, FieldConfig]] = {
     "fast": (
         FieldConfig(voxel_size=0.04, iterations=500, rays_per_step=8192),
-        FieldConfig(voxel_size=0.05, coarse_levels=1, upsample_at=(1000,), colour_mode="rgb",
-                    occupancy_threshold=1e-5, alpha_init=1e-4, far=5.0, iterations=3000,
+        FieldConfig(voxel_size=0.06, coarse_levels=1, upsample_at=(800,), colour_mode="rgb",
+                    occupancy_threshold=1e-5, alpha_init=1e-4, fast_alpha_threshold=1e-7,
+                    far=4.0, iterations=2500,
                     rays_per_step=2048, tv_weight=1e-4, occupancy_every=250),
     ),
     "quality": (
         FieldConfig(voxel_size=0.025, iterations=2000, rays_per_step=8192, colour_mode="mlp"),
         FieldConfig(voxel_size=0.04, coarse_levels=1, upsample_at=(2000,), colour_mode="mlp",
-                    occupancy_threshold=1e-5, alpha_init=1e-4, far=5.0, iterations=8000,
+                    occupancy_threshold=1e-5, alpha_init=1e-4, fast_alpha_threshold=1e-7,
+                    far=4.0, iterations=8000,
                     rays_per_step=4096, tv_weight=1e-4, occupancy_every=250),
     ),
 }

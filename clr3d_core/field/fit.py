@@ -39,6 +39,8 @@ class FieldResult:
     metrics : ``psnr_heldout``, ``depth_err_median_m``, ``psnr_novel``, ``depth_err_novel_m``,
         ``psnr_train_last`` (None where not computable), with frame counts.
     seconds : wall time of fitting (initialisation and optimisation, not evaluation).
+    cpu_seconds : CPU time of this process over the same span (all threads; on a shared machine
+        it tells the algorithm's cost apart from waiting for a core).
     """
 
     field: object
@@ -49,6 +51,7 @@ class FieldResult:
     split: Split
     metrics: dict = dc_field(default_factory=dict)
     eval_seconds: float = 0.0
+    cpu_seconds: float = 0.0
     checkpoint: Path | None = None
     resumed_from: int | None = None
 
@@ -167,13 +170,14 @@ def fit(data: FrameData, cfg: FieldConfig, split: Split | None = None,
     mode = "depth-guided" if depth_guided else "rgb-only"
     train = data.subset(split.train)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     start, resumed = 0, None
     ckpt = Path(checkpoint) if checkpoint is not None else None
     if ckpt is not None and ckpt.exists() and resume:
         fld, info = load_checkpoint(ckpt, device)
         if info.mode != mode:
-            raise InputError(f"the checkpoint was fitted {info.mode}, not {mode}; remove it or "
-                             f"fit with the same mode", ckpt)
+            raise InputError(f"the checkpoint was fitted {info.mode}, not {mode}; fit with the "
+                             f"same mode or start again (clr3d fit --restart)", ckpt)
         loose = {"iterations": 0, "checkpoint_every": 1}
         if info.config.replace(**loose) != cfg.replace(**loose):
             raise InputError("the checkpoint was fitted with other settings; fit from scratch "
@@ -232,7 +236,7 @@ def fit(data: FrameData, cfg: FieldConfig, split: Split | None = None,
     if ckpt is not None and (steps != resumed):
         save_checkpoint(ckpt, fld, cfg, steps, mode, seconds)
     result = FieldResult(fld, cfg, mode, steps, seconds, split, checkpoint=ckpt,
-                         resumed_from=resumed)
+                         resumed_from=resumed, cpu_seconds=time.process_time() - c0)
     result.metrics["psnr_train_last"] = None if math.isnan(last_psnr) else round(last_psnr, 3)
     if evaluate:
         result.metrics.update(evaluate_split(fld, data, split, cfg))

@@ -82,9 +82,8 @@ class Split:
     """Which frames train and which are held out.
 
     train : frame indices used for fitting.
-    heldout : every ``holdout``-th frame (views that share capture points with training frames).
-    novel : held-out frames whose capture point no training frame uses (empty when capture points
-        are unknown or when every point has a training frame).
+    heldout : every ``holdout``-th frame whose capture point has training frames too.
+    novel : frames of capture points no training frame uses (see :func:`split_frames`).
     """
 
     train: tuple[int, ...]
@@ -92,24 +91,32 @@ class Split:
     novel: tuple[int, ...]
 
 
-def split_frames(data: FrameData, holdout: int = 8) -> Split:
-    """Hold out every ``holdout``-th frame (0: train on all) for evaluation.
+def split_frames(data: FrameData, holdout: int = 8, novel_every: int = 0) -> Split:
+    """Hold out every ``holdout``-th frame (0: none) and every ``novel_every``-th capture point.
 
-    Frames whose capture point has no training frame are reported as ``novel`` as well.
+    Frames of a held-out capture point (``novel_every`` > 0: points ``p`` with
+    ``p % novel_every == novel_every - 1``) are all removed from training; they, and any
+    every-``holdout``-th frame whose capture point no training frame uses, are ``novel``.
     """
-    if holdout < 0:
-        raise InputError(f"--holdout must be >= 0, got {holdout}")
+    if holdout < 0 or holdout == 1:
+        raise InputError(f"--holdout must be 0 or >= 2 (1 would hold out every frame), "
+                         f"got {holdout}")
+    if novel_every < 0 or novel_every == 1:
+        raise InputError(f"--novel-points must be 0 or >= 2, got {novel_every}")
     idx = np.arange(data.n)
     held = idx[idx % holdout == holdout - 1] if holdout > 1 else np.zeros(0, np.int64)
-    if holdout == 1:
-        raise InputError("--holdout 1 would hold out every frame; use 0 or >= 2")
-    train = np.setdiff1d(idx, held)
-    novel: list[int] = []
-    if data.capture_point is not None and (data.capture_point >= 0).any():
-        train_points = set(data.capture_point[train].tolist())
-        novel = [int(i) for i in held if data.capture_point[i] not in train_points
-                 and data.capture_point[i] >= 0]
-    return Split(tuple(int(i) for i in train), tuple(int(i) for i in held), tuple(novel))
+    cp = data.capture_point if data.capture_point is not None else np.full(data.n, -1)
+    if novel_every and not (cp >= 0).any():
+        raise InputError("--novel-points needs frames with capture points (transforms.json "
+                         "'capture_point')")
+    point_out = (cp >= 0) & (cp % novel_every == novel_every - 1) if novel_every else \
+        np.zeros(data.n, bool)
+    train = np.setdiff1d(idx, np.union1d(held, idx[point_out]))
+    train_points = set(cp[train].tolist())
+    novel = [int(i) for i in idx if (point_out[i] or i in held) and cp[i] >= 0
+             and cp[i] not in train_points]
+    heldout = [int(i) for i in held if i not in novel]
+    return Split(tuple(int(i) for i in train), tuple(heldout), tuple(novel))
 
 
 def camera_rays(K: np.ndarray, c2w: np.ndarray, h: int, w: int):

@@ -48,6 +48,9 @@ TRANSFORMS_JSON = "transforms.json"
 COLMAP_MODEL_DIR = Path("sparse") / "0"
 COLMAP_MODEL_FILES = ("cameras", "images", "points3D")
 IMAGES_DIR = "images"
+DEPTH_DIR = "depth"
+"""Depth maps beside ``images/`` (``depth/<image stem>.png`` or ``.npy``), as the generator
+writes them; :func:`depth_beside` finds them for folders whose layout does not list depth."""
 SCENE_JSON = "scene.json"
 SEMANTIC_JSON = "semantic.json"
 QUESTIONS_JSON = "questions.json"
@@ -55,6 +58,16 @@ OUTPUT_DIR = ".clr3d"
 _VQA_IMAGE = re.compile(r"^(\d+)\.png$")
 
 LAYOUTS = ("transforms", "colmap", "vqa", "images")
+
+
+def depth_beside(image: Path, root: Path) -> Path | None:
+    """The depth map kept for ``image`` under ``root/depth/`` (same stem, ``.png`` millimetres
+    or ``.npy`` metres), or None when there is none."""
+    for suffix in (".png", ".npy"):
+        candidate = Path(root) / DEPTH_DIR / f"{Path(image).stem}{suffix}"
+        if candidate.is_file():
+            return candidate
+    return None
 
 
 def _colmap_model_complete(model_dir: Path) -> bool:

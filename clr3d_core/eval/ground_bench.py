@@ -1,0 +1,147 @@
+"""``clr3d bench ground DATASET``: concept grounding on held-out scenes.
+
+For every scene of ``--split`` (default test) of a dataset made by ``clr3d dataset``: the
+scene's field (its checkpoint, or fitted with the ``fast`` preset) and the per-pixel features of
+``--features`` fused into it (:func:`clr3d_core.grounding.scene_features.scene_features`), then
+:class:`clr3d_core.grounding.Grounder` over the default vocabulary (the generator's categories
+and the structure classes).
+
+Figures (JSON keys):
+
+* ``miou_2d``: mean over labels of the IoU of the per-pixel argmax against the semantic masks,
+  over every ``--every``-th frame (confusion summed over scenes); ``pixel_accuracy_2d`` too.
+* ``miou_3d``: mean over labels of the voxel IoU: each fused voxel within 1.5 voxels of the
+  ground-truth surface (the ground-truth mesh voxelised at the field's voxel size) takes the label
+  of the nearest ground-truth voxel; its prediction is its argmax label. ``per_category_3d``.
+* ``synonym_top1``: for each (label, synonym) pair of :data:`clr3d_core.features.synonyms.SYNONYMS`
+  whose label a scene holds, whether the mean feature of that label's voxels scores highest
+  against the synonym once it replaces the label in the vocabulary; fraction over all pairs.
+* ``ms_per_concept``: median time of grounding one typed concept (the synonyms: text embedding
+  plus scoring every voxel) on a prepared scene.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .registry import Benchmark, register
+
+log = logging.getLogger(__name__)
+
+
+def _add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("dataset", help="dataset folder made by 'clr3d dataset' (splits.json)")
+    parser.add_argument("--split", default="test", choices=("train", "val", "test"),
+                        help="scenes to score (default test)")
+    parser.add_argument("--features", default="lseg", choices=("lseg", "semantic"),
+                        help="pixel features (default lseg; semantic reads the ground truth)")
+    parser.add_argument("--stride", type=int, default=2, help="pixel-feature stride")
+    parser.add_argument("--every", type=int, default=2, help="2D scores on every n-th frame")
+    parser.add_argument("--iterations", type=int, default=None,
+                        help="field iterations for scenes without a field (preset 'fast')")
+    parser.add_argument("--max-scenes", type=int, default=0,
+                        help="score only the first N scenes of the split (0: all)")
+
+
+def _gt_voxel_labels(scene, points: np.ndarray, voxel: float, vocab: list[str]) -> np.ndarray:
+    """(M,) vocabulary index of the nearest ground-truth surface voxel, -1 beyond 1.5 voxels."""
+    from scipy.spatial import cKDTree
+
+    from ..segment.sources import mesh_voxels
+
+    gt = mesh_voxels(scene, voxel).voxels
+    names = [gt.label_names[i] for i in gt.labels]
+    idx = np.array([vocab.index(n) if n in vocab else -1 for n in names], np.int64)
+    dist, near = cKDTree(gt.points).query(points, k=1)
+    out = idx[near]
+    out[dist > 1.5 * voxel] = -1
+    return out
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from ..errors import InputError
+    from ..features.extractors import get_extractor
+    from ..features.labelled_frames import IGNORE, dataset_scene_dirs, scene_frames
+    from ..features.segmentation_scores import confusion, label_map, scores_from_confusion
+    from ..features.synonyms import synonym_top1
+    from ..grounding import Grounder, default_vocabulary
+    from ..grounding.scene_features import scene_features
+    from ..scene import load_scene
+
+    if args.every < 1:
+        raise InputError(f"--every must be at least 1, got {args.every}")
+    scenes = dataset_scene_dirs(args.dataset, (args.split,))
+    if args.max_scenes:
+        scenes = scenes[:args.max_scenes]
+    if not scenes:
+        raise InputError(f"split {args.split!r} has no scene", Path(args.dataset))
+    ext = get_extractor(args.features, stride=args.stride)
+    vocab = list(default_vocabulary())
+    k = len(vocab)
+    text = ext.text_embeddings(vocab)
+    conf2, conf3 = np.zeros((k, k), np.int64), np.zeros((k, k), np.int64)
+    syn_results, times = [], []
+    t_start = time.perf_counter()
+    for path in scenes:
+        scene = load_scene(path)
+        if scene.ground_truth is None:
+            raise InputError("the scene has no scene.json ground truth to score against", path)
+        for lf, frame in zip(scene_frames(path, args.every), scene.frames[::args.every]):
+            feats = ext.extract(lf.image, frame, scene)
+            pred = label_map(feats, text, lf.image.shape[:2])
+            conf2 += confusion(pred, lf.label_index(vocab), k)
+        sf = scene_features(scene, ext, args.features, args.stride, iterations=args.iterations)
+        g = Grounder(sf.grid.features, ext.text_embeddings, vocab)
+        truth = _gt_voxel_labels(scene, sf.grid.points(), sf.grid.geometry.voxel_size, vocab)
+        pred3 = g.label_voxels()
+        keep = (truth != IGNORE) & (pred3 >= 0)
+        conf3 += confusion(pred3[keep], truth[keep], k)
+        pooled = {}
+        for i in np.unique(truth[keep]):
+            m = sf.grid.features[truth == i].mean(0)
+            if np.linalg.norm(m) > 0:
+                pooled[vocab[i]] = m / np.linalg.norm(m)
+        syn = synonym_top1(pooled, vocab, ext.text_embeddings)
+        syn_results += [{**r, "scene": path.name} for r in syn["results"]]
+        for r in syn["results"]:
+            t0 = time.perf_counter()
+            g.ground(r["synonym"])
+            times.append((time.perf_counter() - t0) * 1000.0)
+        log.info("%s: %d voxels, %d synonym pairs", path.name, len(sf.grid.rows), syn["pairs"])
+    s2 = scores_from_confusion(conf2, vocab)
+    s3 = scores_from_confusion(conf3, vocab)
+    right = sum(r["top1"] for r in syn_results)
+    return {"features": args.features, "split": args.split, "scenes": len(scenes),
+            "miou_2d": s2.miou, "pixel_accuracy_2d": s2.pixel_accuracy,
+            "miou_3d": s3.miou, "voxel_accuracy_3d": s3.pixel_accuracy,
+            "per_category_3d": s3.per_category,
+            "synonym_top1": right / len(syn_results) if syn_results else 0.0,
+            "synonym_pairs": len(syn_results),
+            "synonym_misses": [f"{r['synonym']}->{r['best']}" for r in syn_results
+                               if not r["top1"]],
+            "ms_per_concept": float(np.median(times)) if times else None,
+            "seconds": round(time.perf_counter() - t_start, 1)}
+
+
+def describe(r: dict[str, Any]) -> str:
+    per = ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["per_category_3d"].items(),
+                                                     key=lambda kv: -kv[1]))
+    ms = r["ms_per_concept"]
+    return (f"ground, {r['features']} features, {r['scenes']} {r['split']} scenes "
+            f"({r['seconds']:.0f} s)\n"
+            f"  2D mIoU {r['miou_2d']:.3f} (pixel accuracy {r['pixel_accuracy_2d']:.3f})\n"
+            f"  3D mIoU {r['miou_3d']:.3f} (voxel accuracy {r['voxel_accuracy_3d']:.3f})\n"
+            f"  synonym top-1 {r['synonym_top1']:.2f} over {r['synonym_pairs']} pairs\n"
+            f"  {'n/a' if ms is None else f'{ms:.1f}'} ms per typed concept (median)\n"
+            f"  3D IoU per category: {per}")
+
+
+register(Benchmark(name="ground", help="concept grounding: 2D / 3D mIoU and synonym top-1 on "
+                                       "held-out scenes", add_arguments=_add_arguments, run=run,
+                   describe=describe))

@@ -1,0 +1,302 @@
+"""``clr3d bench segment DATASET``: instances and rooms against ground truth on held-out scenes.
+
+For every scene of ``--split`` (default test) of a dataset made by ``clr3d dataset``:
+labelled voxels from ``--labels`` (``field``: the scene's radiance field with fused per-pixel
+labels of ``--features``; ``mesh``: the ground-truth mesh voxelised, which measures the
+segmentation algorithms alone — see :mod:`clr3d_core.segment.sources`), then
+:func:`clr3d_core.segment.segment` with ``--method``. The default method's size prior is learnt
+from the ground truth of up to ``--prior-scenes`` *training* scenes (footprints of their
+instances voxelised from the mesh), never from the scenes scored.
+
+Figures (JSON keys):
+
+* ``count_acc``: exact-count accuracy over (scene, category) pairs, the categories being the
+  object labels in the scene's ground truth or predictions; ``count_acc_per_category`` too.
+* ``count_acc_touching``: the same over the pairs where two ground-truth instances of the
+  category touch (boxes within one voxel of each other).
+* ``ap50``: mean over categories of instance AP at 3D box IoU 0.5; ``ap50_touching`` over the
+  touching pairs only (see :mod:`.segment_metrics`).
+* ``room_count_acc``: share of multi-room and house scenes whose room count is exact
+  (``room_count_acc_all`` over every scene); ``room_miou``: mean over ground-truth rooms of the
+  IoU of the one-to-one matched predicted room on the floor-plan raster.
+* ``room_assign_acc``: share of matched instances (IoU 0.5) placed in the predicted room matched
+  to their ground-truth room.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .registry import Benchmark, register
+
+log = logging.getLogger(__name__)
+
+MULTI_ROOM_LEVELS = ("multi-room", "house")
+
+
+def _add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("dataset", help="dataset folder made by 'clr3d dataset' (splits.json)")
+    parser.add_argument("--split", default="test", choices=("train", "val", "test"),
+                        help="scenes to score (default test)")
+    parser.add_argument("--labels", default="field", choices=("field", "mesh"),
+                        help="where the labelled voxels come from: the fitted field with fused "
+                             "features (default), or the ground-truth mesh voxelised (measures "
+                             "the segmentation algorithms alone)")
+    parser.add_argument("--features", default="semantic", choices=("semantic", "lseg"),
+                        help="per-pixel labels fused into the field (default semantic: the "
+                             "scene's semantic masks)")
+    parser.add_argument("--method", default="default", choices=("default", "dbscan"),
+                        help="instance method (default: size-prior split; dbscan: the paper's)")
+    parser.add_argument("--compare", action="store_true",
+                        help="also score the other method on the same voxels")
+    parser.add_argument("--scenes", type=int, default=0, metavar="N",
+                        help="score at most N scenes of the split (0: all)")
+    parser.add_argument("--prior-scenes", type=int, default=8, metavar="N",
+                        help="training scenes the size prior is learnt from (0: built-in "
+                             "typical sizes; default 8)")
+    parser.add_argument("--voxel", type=float, default=0.04, metavar="M",
+                        help="voxel size of the mesh source, metres (default 0.04, the fast "
+                             "field preset's)")
+    parser.add_argument("--preset", default="fast", help="field preset when a scene has no "
+                                                         "checkpoint yet (default fast)")
+    parser.add_argument("--iterations", type=int, default=None, metavar="N",
+                        help="override the preset's optimisation steps")
+    parser.add_argument("--field-voxel", type=float, default=None, metavar="M",
+                        help="override the preset's voxel size when fitting, metres")
+    parser.add_argument("--out", default=None, metavar="FILE",
+                        help="also write the figures to this JSON file (refused if it exists)")
+    parser.add_argument("--save-prior", default=None, metavar="FILE",
+                        help="write the learnt size prior to this JSON file, for 'clr3d segment "
+                             "--prior' (refused if it exists)")
+
+
+def _dataset_scenes(root: Path, split: str) -> tuple[list[Path], list[Path]]:
+    """(scenes of ``split``, training scenes) of a dataset folder."""
+    from ..errors import InputError
+
+    path = root / "splits.json"
+    try:
+        splits = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"not a dataset folder: cannot read splits.json ({exc})", path) from exc
+    if not isinstance(splits, dict) or not all(isinstance(v, list) for v in splits.values()):
+        raise InputError("splits.json must map split names to lists of scene ids", path)
+
+    def folders(ids):
+        out = []
+        for sid in ids:
+            p = Path(os.path.normpath(root.absolute() / "scenes" / str(sid)))
+            if not p.is_relative_to(root.absolute() / "scenes"):
+                raise InputError(f"scene id {sid!r} leaves the dataset folder", path)
+            out.append(p)
+        return out
+
+    if not splits.get(split):
+        raise InputError(f"split {split!r} has no scene", path)
+    return folders(splits[split]), folders(splits.get("train", []))
+
+
+def learn_prior(train_scenes: list[Path], n: int, voxel: float):
+    """A :class:`~clr3d_core.segment.SizePrior` from ground-truth instance footprints of the
+    first ``n`` training scenes (their mesh voxelised); the typical prior when ``n`` is 0."""
+    from ..scene import load_scene
+    from ..segment import SizePrior, footprint_area
+    from ..segment.sources import mesh_voxels
+
+    if n <= 0 or not train_scenes:
+        return SizePrior.typical()
+    areas: dict[str, list[float]] = defaultdict(list)
+    for path in train_scenes[:n]:
+        scene = load_scene(path)
+        ls = mesh_voxels(scene, voxel)
+        for obj in scene.ground_truth.objects:
+            sel = ls.instance_ids == obj.id
+            if sel.sum() >= 2:
+                areas[obj.label].append(footprint_area(ls.voxels.points[sel], voxel))
+    return SizePrior.from_instances(dict(areas), f"{min(n, len(train_scenes))} training scenes")
+
+
+def score_scene(seg, gt, voxel: float) -> dict[str, Any]:
+    """One scene's figures: counts per category, detections, rooms (see the module docstring)."""
+    from .segment_metrics import box_iou, boxes_touch, match_detections, room_ious
+
+    half = voxel / 2.0
+    cats = sorted({o.label for o in gt.objects} | {i.label for i in seg.instances})
+    counts, touching, dets = {}, [], {}
+    matched_gt: dict[int, int] = {}
+    for cat in cats:
+        g = [o for o in gt.objects if o.label == cat]
+        p = [i for i in seg.instances if i.label == cat]
+        counts[cat] = [len(g), len(p)]
+        gmin = np.array([o.box_min for o in g]).reshape(-1, 3)
+        gmax = np.array([o.box_max for o in g]).reshape(-1, 3)
+        if len(g) >= 2 and boxes_touch(gmin, gmax, voxel):
+            touching.append(cat)
+        pmin = np.array([i.box_min for i in p]).reshape(-1, 3) - half
+        pmax = np.array([i.box_max for i in p]).reshape(-1, 3) + half
+        iou = box_iou(pmin, pmax, gmin, gmax)
+        score = np.array([i.n_voxels for i in p], float)
+        order = np.argsort(-score, kind="stable")
+        tp = match_detections(iou, order)
+        dets[cat] = {"scores": score.tolist(), "tp": tp.tolist(), "n_gt": len(g)}
+        for k in np.flatnonzero(tp):
+            matched_gt[p[k].id] = g[int(iou[k].argmax())].room if iou.shape[1] else -1
+    out = {"scene": gt.scene_id, "level": gt.level, "counts": counts, "touching": touching,
+           "detections": dets, "rooms_gt": len(gt.rooms), "rooms_pred": len(seg.rooms),
+           "room_iou": [], "room_assign": [0, 0]}
+    if seg.plan is not None and gt.rooms:
+        iou, per_gt = room_ious(seg.plan, gt.rooms)
+        out["room_iou"] = per_gt
+        if iou.size:
+            from scipy.optimize import linear_sum_assignment
+
+            rows, cols = linear_sum_assignment(-iou)
+            gt_of_pred = {int(r): int(gt.rooms[c].id) for r, c in zip(rows, cols)}
+            by_id = {i.id: i for i in seg.instances}
+            ok = sum(1 for pid, groom in matched_gt.items()
+                     if gt_of_pred.get(by_id[pid].room) == groom)
+            out["room_assign"] = [ok, len(matched_gt)]
+    elif gt.rooms:
+        out["room_iou"] = [0.0] * len(gt.rooms)
+    return out
+
+
+def _mean(values) -> float | None:
+    values = list(values)
+    return round(float(np.mean(values)), 4) if values else None
+
+
+def aggregate(scenes: list[dict[str, Any]]) -> dict[str, Any]:
+    """The benchmark's figures from the per-scene records of :func:`score_scene`."""
+    from .segment_metrics import average_precision
+
+    per_cat = defaultdict(list)
+    touching_hits = []
+    det = defaultdict(lambda: {"scores": [], "tp": [], "n_gt": 0})
+    det_t = defaultdict(lambda: {"scores": [], "tp": [], "n_gt": 0})
+    for s in scenes:
+        for cat, (g, p) in s["counts"].items():
+            per_cat[cat].append(g == p)
+            if cat in s["touching"]:
+                touching_hits.append(g == p)
+            for bucket in ((det,) if cat not in s["touching"] else (det, det_t)):
+                d = bucket[cat]
+                d["scores"] += s["detections"][cat]["scores"]
+                d["tp"] += s["detections"][cat]["tp"]
+                d["n_gt"] += s["detections"][cat]["n_gt"]
+
+    def m_ap(d):
+        aps = [average_precision(np.array(v["scores"]), np.array(v["tp"], bool), v["n_gt"])
+               for v in d.values()]
+        return _mean(a for a in aps if a is not None)
+
+    multi = [s for s in scenes if s["level"] in MULTI_ROOM_LEVELS]
+    assign = np.sum([s["room_assign"] for s in scenes], axis=0) if scenes else [0, 0]
+    return {
+        "count_acc": _mean(h for v in per_cat.values() for h in v),
+        "count_acc_touching": _mean(touching_hits),
+        "touching_pairs": len(touching_hits),
+        "ap50": m_ap(det),
+        "ap50_touching": m_ap(det_t),
+        "room_count_acc": _mean(s["rooms_gt"] == s["rooms_pred"] for s in multi),
+        "room_count_acc_all": _mean(s["rooms_gt"] == s["rooms_pred"] for s in scenes),
+        "room_miou": _mean(v for s in scenes for v in s["room_iou"]),
+        "room_assign_acc": (round(float(assign[0] / assign[1]), 4) if assign[1] else None),
+        "count_acc_per_category": {c: _mean(v) for c, v in sorted(per_cat.items())},
+    }
+
+
+def _scene_voxels(path: Path, args: argparse.Namespace):
+    from ..errors import InputError
+    from ..scene import load_scene
+    from ..segment.sources import field_voxels, mesh_voxels
+
+    scene = load_scene(path)
+    if scene.ground_truth is None:
+        raise InputError("the scene has no scene.json ground truth to score against", path)
+    if args.labels == "mesh":
+        return scene, mesh_voxels(scene, args.voxel)
+    return scene, field_voxels(scene, args.preset, args.iterations, args.field_voxel,
+                               features=args.features)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from ..errors import OutputExistsError
+    from ..segment import SegmentConfig, segment
+    from ..storage import write_json
+
+    for flag, value in (("--out", args.out), ("--save-prior", args.save_prior)):
+        if value is not None and Path(value).exists():
+            raise OutputExistsError(f"already exists; choose another {flag}", value)
+    root = Path(args.dataset)
+    scenes, train = _dataset_scenes(root, args.split)
+    if args.scenes > 0:
+        scenes = scenes[:args.scenes]
+    t0 = time.perf_counter()
+    prior = learn_prior(train, args.prior_scenes, args.voxel)
+    if args.save_prior is not None:
+        write_json(args.save_prior, prior.to_dict())
+    methods = [args.method] + ([m for m in ("default", "dbscan") if m != args.method]
+                               if args.compare else [])
+    records: dict[str, list] = {m: [] for m in methods}
+    voxel_seconds = 0.0
+    for k, path in enumerate(scenes):
+        tv = time.perf_counter()
+        scene, ls = _scene_voxels(path, args)
+        voxel_seconds += time.perf_counter() - tv
+        for m in methods:
+            seg = segment(ls.voxels, SegmentConfig(method=m), prior)
+            records[m].append(score_scene(seg, scene.ground_truth, ls.voxels.voxel_size))
+        log.info("scene %d/%d %s done", k + 1, len(scenes), path.name)
+    result: dict[str, Any] = {"dataset": str(root), "split": args.split, "scenes": len(scenes),
+                              "labels": args.labels,
+                              "features": args.features if args.labels == "field" else None,
+                              "method": args.method, "prior": prior.source,
+                              **aggregate(records[args.method])}
+    if args.compare:
+        other = methods[1]
+        result["other_method"] = {"method": other, **aggregate(records[other])}
+    result["seconds"] = round(time.perf_counter() - t0, 1)
+    result["voxel_seconds"] = round(voxel_seconds, 1)
+    result["per_scene"] = [{k: s[k] for k in ("scene", "level", "counts", "touching",
+                                               "rooms_gt", "rooms_pred", "room_iou")}
+                           for s in records[args.method]]
+    if args.out is not None:
+        write_json(args.out, result)
+    return result
+
+
+_KEYS = ("count_acc", "count_acc_touching", "touching_pairs", "ap50", "ap50_touching",
+         "room_count_acc", "room_count_acc_all", "room_miou", "room_assign_acc")
+
+
+def describe(r: dict[str, Any]) -> str:
+    src = r["labels"] + (f" ({r['features']} features)" if r["features"] else "")
+    other = r.get("other_method")
+    head = f"  {'':22s}{r['method']:>10s}" + (f"{other['method']:>10s}" if other else "")
+    lines = [f"segment benchmark: {r['scenes']} {r['split']} scenes of {r['dataset']}, voxels "
+             f"from {src}, size prior from {r['prior']}, {r['seconds']} s", head]
+    for k in _KEYS:
+        row = f"  {k:22s}{str(r[k]):>10s}"
+        if other:
+            row += f"{str(other[k]):>10s}"
+        lines.append(row)
+    lines.append("  count accuracy per category: " + ", ".join(
+        f"{c} {v}" for c, v in r["count_acc_per_category"].items()))
+    return "\n".join(lines)
+
+
+BENCHMARK = register(Benchmark(
+    name="segment", help="segment held-out scenes into instances and rooms; print count "
+                         "accuracy (all and touching categories), instance AP@0.5, room count "
+                         "accuracy and room mIoU",
+    add_arguments=_add_arguments, run=run, describe=describe))

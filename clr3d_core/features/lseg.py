@@ -1,0 +1,303 @@
+"""The ``lseg`` pixel encoder: a small fully-convolutional network whose per-pixel embeddings live
+in the MiniLM text space (after LSeg, Li et al. 2022, with MiniLM in place of CLIP's text tower).
+
+Architecture (:class:`PixelEncoder`): a five-stage convolutional encoder (strides 2, 4, 8, 16,
+32; each stage a strided 3x3 conv and, after the stem, a residual 3x3 block; BatchNorm + ReLU),
+a global-context branch (image-wide average pooled features added back at stride 32), and a
+feature-pyramid decoder that upsamples back to stride 4 adding 1x1 lateral projections of the
+encoder stages (a 3x3 conv after each merge). A 1x1 head maps to D = 384 channels.
+Input: (B, 3, H, W) float RGB in [0, 1] (normalised inside); output: (B, D, ceil(H/4),
+ceil(W/4)) embeddings, **L2-normalised** over D.
+H and W need not be multiples of 32 (skips are resized to match).
+
+Weights ship as ``assets/models/lseg_pixel_encoder.pt`` (a ``torch.save`` of the state dict,
+read with ``torch.load(weights_only=True)``) with ``lseg_pixel_encoder.json`` beside it holding
+the :class:`PixelEncoderConfig`, the label vocabulary and the figures of the run that made them.
+They are made by ``clr3d train pixel-encoder`` (:mod:`.lseg_train`).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .extractors import check_image, check_stride, output_size
+from .text import DIM
+
+log = logging.getLogger(__name__)
+
+FORMAT = "clr3d-pixel-encoder"
+VERSION = 1
+WEIGHTS_ENV = "CLR3D_LSEG_WEIGHTS"
+"""Environment variable naming other ``.pt`` weights for the ``lseg`` extractor."""
+
+MEAN = (0.485, 0.456, 0.406)
+STD = (0.229, 0.224, 0.225)
+
+
+def shipped_weights_path() -> Path:
+    """The shipped weights: ``$CLR3D_LSEG_WEIGHTS`` if set, else ``assets/models/`` of the source
+    tree (a checkout or an editable install), else ``share/clr3d/models/`` of the environment
+    (where a wheel installs them)."""
+    env = os.environ.get(WEIGHTS_ENV)
+    if env:
+        return Path(env)
+    name = "lseg_pixel_encoder.pt"
+    source_tree = Path(__file__).resolve().parents[2] / "assets" / "models" / name
+    installed = Path(sys.prefix) / "share" / "clr3d" / "models" / name
+    return source_tree if source_tree.is_file() or not installed.is_file() else installed
+
+
+@dataclass(frozen=True)
+class PixelEncoderConfig:
+    """Shape of a :class:`PixelEncoder` (saved beside its weights)."""
+
+    widths: tuple[int, ...] = field(default=(16, 32, 64, 128, 160), metadata={
+        "help": "channels of the five encoder stages (strides 2, 4, 8, 16, 32)"})
+    decoder_width: int = field(default=64, metadata={
+        "help": "channels of the feature-pyramid decoder"})
+    dim: int = field(default=384, metadata={
+        "help": "embedding width; must equal the text encoder's (MiniLM: 384)"})
+    temperature: float = field(default=0.07, metadata={
+        "help": "softmax temperature T of the per-pixel classifier (logits = pixel . text / T)"})
+
+    def __post_init__(self) -> None:
+        if len(self.widths) != 5 or min(self.widths) < 1:
+            raise InputError(f"widths must be five positive channel counts, got {self.widths}")
+        if self.decoder_width < 1 or self.dim < 1 or not self.temperature > 0:
+            raise InputError("decoder_width, dim and temperature must be positive")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["widths"] = list(self.widths)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PixelEncoderConfig":
+        known = {k: d[k] for k in ("widths", "decoder_width", "dim", "temperature") if k in d}
+        if "widths" in known:
+            known["widths"] = tuple(int(w) for w in known["widths"])
+        return cls(**known)
+
+
+def _build_module(cfg: PixelEncoderConfig):
+    """The torch module for ``cfg`` (torch imported here, lazily)."""
+    import torch
+    from torch import nn
+    from torch.nn import functional as F
+
+    def conv_bn(cin, cout, stride=1, k=3):
+        return nn.Sequential(nn.Conv2d(cin, cout, k, stride, k // 2, bias=False),
+                             nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+    class Residual(nn.Module):
+        def __init__(self, c):
+            super().__init__()
+            self.a = conv_bn(c, c)
+            self.b = nn.Sequential(nn.Conv2d(c, c, 3, 1, 1, bias=False), nn.BatchNorm2d(c))
+
+        def forward(self, x):
+            return F.relu(x + self.b(self.a(x)))
+
+    class Net(nn.Module):
+        def __init__(self):
+            super().__init__()
+            w = cfg.widths
+            cin = (3,) + tuple(w[:-1])
+            # The stride-2 stem has no residual block: at half resolution it would cost more than
+            # all later stages together.
+            self.stages = nn.ModuleList(
+                nn.Sequential(conv_bn(ci, co, stride=2), *([Residual(co)] if i else []))
+                for i, (ci, co) in enumerate(zip(cin, w)))
+            self.context = nn.Sequential(nn.Conv2d(w[4], w[4], 1), nn.ReLU(inplace=True))
+            d = cfg.decoder_width
+            self.lateral = nn.ModuleList(nn.Conv2d(c, d, 1) for c in w[1:])
+            self.smooth = nn.ModuleList(conv_bn(d, d) for _ in w[1:4])
+            self.head = nn.Conv2d(d, cfg.dim, 1)
+            self.register_buffer("mean", torch.tensor(MEAN).view(1, 3, 1, 1), persistent=False)
+            self.register_buffer("std", torch.tensor(STD).view(1, 3, 1, 1), persistent=False)
+
+        def forward(self, rgb):
+            x = (rgb - self.mean) / self.std
+            feats = []
+            for stage in self.stages:
+                x = stage(x)
+                feats.append(x)
+            top = feats[4] + self.context(feats[4].mean((2, 3), keepdim=True))
+            y = self.lateral[3](top)
+            for i in (2, 1, 0):  # strides 16, 8, 4
+                skip = self.lateral[i](feats[i + 1])
+                y = F.interpolate(y, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+                y = self.smooth[i](y + skip)
+            return F.normalize(self.head(y), dim=1)
+
+    return Net()
+
+
+class PixelEncoder:
+    """A :class:`PixelEncoderConfig` and its torch module (``.module``)."""
+
+    stride = 4
+    """Output resolution is 1/stride of the input."""
+
+    def __init__(self, cfg: PixelEncoderConfig | None = None, vocabulary: tuple[str, ...] = (),
+                 meta: dict | None = None) -> None:
+        self.cfg = cfg or PixelEncoderConfig()
+        self.module = _build_module(self.cfg)
+        self.vocabulary = tuple(vocabulary)
+        self.meta = dict(meta or {})
+
+    @property
+    def n_parameters(self) -> int:
+        return sum(p.numel() for p in self.module.parameters())
+
+    def forward(self, rgb):
+        """(B, 3, H, W) float [0, 1] tensor -> (B, D, ceil(H/4), ceil(W/4)) unit embeddings."""
+        return self.module(rgb)
+
+    def embed(self, image: np.ndarray, out_hw: tuple[int, int] | None = None) -> np.ndarray:
+        """Embeddings of one image.
+
+        image : (H, W, 3) uint8 RGB.
+        out_hw : size (h, w) of the returned map (bilinear resampling, then re-normalised); None
+            keeps the network's native 1/4 resolution.
+        Returns (h, w, D) float32, L2-normalised per pixel.
+        """
+        import torch
+        from torch.nn import functional as F
+
+        image = check_image(image)
+        x = torch.from_numpy(image.copy()).permute(2, 0, 1)[None].float() / 255.0
+        self.module.eval()
+        with torch.no_grad():
+            y = self.module(x)
+            if out_hw is not None and tuple(out_hw) != tuple(y.shape[-2:]):
+                y = F.normalize(F.interpolate(y, size=tuple(out_hw), mode="bilinear",
+                                              align_corners=False), dim=1)
+        return y[0].permute(1, 2, 0).contiguous().numpy().astype(np.float32)
+
+    # -- files ---------------------------------------------------------------------------------
+
+    def save(self, path: str | Path, overwrite: bool = False) -> tuple[Path, Path]:
+        """Write ``path`` (.pt state dict) and ``path.with_suffix('.json')`` atomically.
+
+        Raises OutputExistsError when either exists and ``overwrite`` is false.
+        """
+        import io
+
+        import torch
+
+        from ..errors import OutputExistsError
+        from ..storage import write_bytes, write_json
+
+        path = Path(path)
+        if path.suffix != ".pt":
+            raise InputError("pixel-encoder weights must be a .pt file", path)
+        meta_path = path.with_suffix(".json")
+        for p in (path, meta_path):
+            if p.exists() and not overwrite:
+                raise OutputExistsError("already exists (use --force to replace it)", p)
+        buf = io.BytesIO()
+        torch.save({k: v.detach().cpu() for k, v in self.module.state_dict().items()}, buf)
+        write_bytes(path, buf.getvalue())
+        write_json(meta_path, {"format": FORMAT, "version": VERSION,
+                               "config": self.cfg.to_dict(), "vocabulary": list(self.vocabulary),
+                               **self.meta})
+        return path, meta_path
+
+
+def load_pixel_encoder(path: str | Path | None = None) -> PixelEncoder:
+    """Read weights written by :meth:`PixelEncoder.save` (``torch.load(weights_only=True)``).
+
+    path : the ``.pt`` file; None uses :func:`shipped_weights_path`. The ``.json`` beside it
+        gives the config. Raises InputError naming the file when either is missing or wrong.
+    """
+    import torch
+
+    path = Path(path) if path is not None else shipped_weights_path()
+    meta_path = path.with_suffix(".json")
+    if not path.is_file():
+        raise InputError("pixel-encoder weights not found; train them with 'clr3d train "
+                         "pixel-encoder DATASET' or pass another path", path)
+    if not meta_path.is_file():
+        raise InputError("the pixel encoder's config file is missing beside its weights",
+                         meta_path)
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"unreadable pixel-encoder config ({exc})", meta_path) from exc
+    if meta.get("format") != FORMAT or meta.get("version") != VERSION:
+        raise InputError(f"not a version-{VERSION} pixel-encoder config", meta_path)
+    cfg = PixelEncoderConfig.from_dict(meta.get("config", {}))
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is the user's to fix
+        raise InputError(f"unreadable pixel-encoder weights ({exc})", path) from exc
+    extra = {k: v for k, v in meta.items() if k not in ("format", "version", "config",
+                                                          "vocabulary")}
+    enc = PixelEncoder(cfg, tuple(meta.get("vocabulary", ())), extra)
+    try:
+        enc.module.load_state_dict(state)
+    except (RuntimeError, TypeError) as exc:
+        raise InputError(f"weights do not match their config ({exc})", path) from exc
+    enc.module.eval()
+    return enc
+
+
+_LOADED: dict[str, PixelEncoder] = {}
+
+
+class LsegExtractor:
+    """The ``lseg`` pixel feature extractor: a trained :class:`PixelEncoder`.
+
+    Parameters
+    ----------
+    weights : the ``.pt`` file (its ``.json`` beside it); None: :func:`shipped_weights_path`.
+        Loaded once per process and path.
+    stride : output map size (ceil(H / stride), ceil(W / stride)); the network computes at
+        stride 4 and is resampled bilinearly (then re-normalised) to other strides.
+    text_encoder : something with ``encode(words) -> (n, 384)``; the default MiniLM if None.
+    """
+
+    name = "lseg"
+    needs_ground_truth = False
+
+    def __init__(self, weights: str | Path | None = None, stride: int = 2,
+                 text_encoder=None) -> None:
+        path = Path(weights) if weights is not None else shipped_weights_path()
+        key = str(path.resolve())
+        if key not in _LOADED:
+            _LOADED[key] = load_pixel_encoder(path)
+        self.encoder = _LOADED[key]
+        self.dim = self.encoder.cfg.dim
+        if self.dim != DIM:
+            raise InputError(f"these weights make {self.dim}-d features; the text encoder's are "
+                             f"{DIM}-d", path)
+        self.stride = check_stride(stride)
+        self._text = text_encoder
+
+    @property
+    def vocabulary(self) -> tuple[str, ...]:
+        """The labels the encoder was trained on."""
+        return self.encoder.vocabulary
+
+    def text_embeddings(self, words) -> np.ndarray:
+        """(n, 384) float32 unit MiniLM embeddings: the space the encoder was trained into."""
+        if self._text is None:
+            from .text import default_text_encoder
+
+            self._text = default_text_encoder()
+        return self._text.encode(list(words))
+
+    def extract(self, image: np.ndarray, frame=None, scene=None) -> np.ndarray:
+        """image (H, W, 3) uint8 -> (ceil(H / stride), ceil(W / stride), 384) float32 unit
+        features (``frame`` and ``scene`` are not needed)."""
+        image = check_image(image)
+        return self.encoder.embed(image, output_size(*image.shape[:2], self.stride))

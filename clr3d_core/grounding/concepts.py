@@ -1,0 +1,177 @@
+"""Per-voxel concept scores from voxel features and text embeddings; FILTER(concept).
+
+A voxel's feature ``f`` (D,) and a word's text embedding ``t`` (D,) live in one space (the pixel
+extractor's, see :mod:`clr3d_core.features.extractors`), so the voxel's score for the word is
+``f . t``. A concept is grounded against a vocabulary (the generator's categories, the structure
+classes and the concept itself) with LSeg's classifier: the probability of the concept at a voxel
+is ``softmax_k(f . t_k / T)`` at the concept, over the concept and its competitors. Vocabulary
+labels whose text is nearly the same as the concept's (cosine >= ``same_concept_similarity``:
+a typed "couch" and the label "sofa") are the same concept and do not compete with it, so a word
+never seen in training is grounded through its text embedding alone.
+
+FILTER(concept) returns the voxels where the concept has the highest probability and that
+probability is at least ``threshold``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+log = logging.getLogger(__name__)
+
+STRUCTURE_LABELS = ("wall", "floor", "ceiling", "door", "window")
+
+
+def default_vocabulary() -> tuple[str, ...]:
+    """The generator's object categories (sorted) followed by the structure classes."""
+    from ..datagen.catalog import CATEGORIES
+
+    return tuple(sorted(CATEGORIES)) + STRUCTURE_LABELS
+
+
+@dataclass(frozen=True)
+class GroundingConfig:
+    """How concepts are scored."""
+
+    temperature: float = field(default=0.07, metadata={
+        "help": "softmax temperature T of the voxel classifier (the pixel encoder's)"})
+    threshold: float = field(default=0.5, metadata={
+        "help": "FILTER keeps voxels whose concept probability is at least this"})
+    same_concept_similarity: float = field(default=0.8, metadata={
+        "help": "vocabulary labels whose text cosine to the concept is at least this are the "
+                "same concept (synonyms) and do not compete with it"})
+
+    def __post_init__(self) -> None:
+        if not self.temperature > 0:
+            raise InputError(f"temperature must be positive, got {self.temperature}")
+        if not 0.0 <= self.threshold <= 1.0:
+            raise InputError(f"threshold must lie in [0, 1], got {self.threshold}")
+        if not -1.0 <= self.same_concept_similarity <= 1.0:
+            raise InputError("same_concept_similarity must lie in [-1, 1]")
+
+
+@dataclass(frozen=True)
+class ConceptScores:
+    """One concept grounded in M voxels.
+
+    probability : (M,) float32 softmax probability of the concept at each voxel.
+    score : (M,) float32 raw dot product voxel feature . concept text.
+    selected : (M,) bool, FILTER's result (argmax is the concept and probability >= threshold).
+    competitors : the vocabulary labels it competed with.
+    """
+
+    concept: str
+    probability: np.ndarray
+    score: np.ndarray
+    selected: np.ndarray
+    threshold: float
+    competitors: tuple[str, ...]
+
+    @property
+    def count(self) -> int:
+        return int(self.selected.sum())
+
+
+class Grounder:
+    """Grounds concepts in a set of voxel features.
+
+    Parameters
+    ----------
+    features : (M, D) float voxel features (e.g. ``FeatureGrid.features``), unit or zero rows.
+    embed : words -> (n, D) unit text embeddings in the features' space (an extractor's
+        ``text_embeddings``).
+    vocabulary : the competing labels; :func:`default_vocabulary` when None.
+    cfg : :class:`GroundingConfig`.
+
+    The vocabulary's logits ``features @ text.T / T`` (M, K) are computed once, so grounding a
+    newly typed concept costs one text embedding and one (M, D) x (D,) product.
+    """
+
+    def __init__(self, features: np.ndarray, embed: Callable[[Sequence[str]], np.ndarray],
+                 vocabulary: Sequence[str] | None = None,
+                 cfg: GroundingConfig | None = None) -> None:
+        feats = np.asarray(features, np.float32)
+        if feats.ndim != 2:
+            raise InputError(f"voxel features must be (M, D), got shape {feats.shape}")
+        self.cfg = cfg or GroundingConfig()
+        self.features = feats
+        self.embed = embed
+        self.vocabulary = tuple(vocabulary) if vocabulary is not None else default_vocabulary()
+        if len(set(self.vocabulary)) != len(self.vocabulary) or not self.vocabulary:
+            raise InputError("the vocabulary must hold distinct labels")
+        self.text = np.asarray(embed(list(self.vocabulary)), np.float32)
+        if self.text.shape != (len(self.vocabulary), feats.shape[1]):
+            raise InputError(f"text embeddings are {self.text.shape}, expected "
+                             f"({len(self.vocabulary)}, {feats.shape[1]}): the extractor of the "
+                             f"features and of the text must be the same")
+        self.logits = feats @ self.text.T / np.float32(self.cfg.temperature)
+        # Per voxel, exp of the vocabulary logits relative to their maximum and their sum: a
+        # concept's rivals are the vocabulary minus a few "same concept" columns, so their
+        # softmax mass is the total minus those columns (no (M, K) exp per concept).
+        self._argmax = self.logits.argmax(1)
+        self._max = self.logits.max(1).astype(np.float64) if len(feats) else np.zeros(0)
+        self._exp = np.exp(self.logits - self._max[:, None])
+        self._exp_total = self._exp.sum(1)
+        self._nonzero = np.abs(feats).sum(1) > 0
+
+    def _concept(self, concept: str) -> tuple[str, np.ndarray, np.ndarray]:
+        """The normalised word, its (D,) text embedding and the (K,) bool "same concept" mask."""
+        from ..features.text import normalise_text
+
+        word = normalise_text(concept)
+        t = np.asarray(self.embed([word]), np.float32).reshape(-1)
+        same = self.text @ t >= self.cfg.same_concept_similarity
+        same |= np.array([v == word for v in self.vocabulary])
+        return word, t, same
+
+    def _probability(self, feats: np.ndarray, rival_logits: np.ndarray, t: np.ndarray):
+        own = feats @ t / np.float32(self.cfg.temperature)
+        best_rival = rival_logits.max(1) if rival_logits.shape[1] else np.full(len(own), -np.inf)
+        top = np.maximum(own, best_rival)
+        denom = np.exp(own - top) + np.exp(rival_logits - top[:, None]).sum(1)
+        return (np.exp(own - top) / denom).astype(np.float32), own >= best_rival
+
+    def probability(self, concept: str, features: np.ndarray) -> np.ndarray:
+        """(n,) float32 probability of ``concept`` for other (n, D) features (e.g. looked up
+        for the pixels of a camera)."""
+        _, t, same = self._concept(concept)
+        f = np.asarray(features, np.float32)
+        rival = f @ self.text[~same].T / np.float32(self.cfg.temperature)
+        return self._probability(f, rival, t)[0]
+
+    def ground(self, concept: str) -> ConceptScores:
+        """Per-voxel probability of ``concept`` against the vocabulary, and FILTER's voxels."""
+        word, t, same = self._concept(concept)
+        own = (self.features @ t / np.float32(self.cfg.temperature)).astype(np.float64)
+        rival_mass = np.maximum(self._exp_total - self._exp[:, same].sum(1), 0.0)
+        rival_max = self._max.copy()
+        redo = same[self._argmax]  # rows whose best label is the concept itself: find the rival
+        if redo.any():
+            sub = self.logits[redo][:, ~same]
+            rival_max[redo] = sub.max(1) if sub.shape[1] else -np.inf
+        top = np.maximum(own, self._max)
+        mine = np.exp(own - top)
+        prob = (mine / (mine + rival_mass * np.exp(self._max - top))).astype(np.float32)
+        beats = own >= rival_max
+        selected = beats & (prob >= self.cfg.threshold) & self._nonzero
+        competitors = tuple(v for v, s in zip(self.vocabulary, same) if not s)
+        log.debug("%r: %d of %d voxels (same concept as %s)", word, int(selected.sum()),
+                  len(prob), [v for v, s in zip(self.vocabulary, same) if s])
+        return ConceptScores(word, prob, (self.features @ t).astype(np.float32), selected,
+                             self.cfg.threshold, competitors)
+
+    def filter(self, concept: str) -> np.ndarray:
+        """FILTER(concept): (n,) int64 indices of the voxels of ``concept``."""
+        return np.flatnonzero(self.ground(concept).selected)
+
+    def label_voxels(self) -> np.ndarray:
+        """(M,) int64 argmax vocabulary index per voxel (-1 where the feature is zero)."""
+        lab = self.logits.argmax(1).astype(np.int64)
+        lab[~self._nonzero] = -1
+        return lab

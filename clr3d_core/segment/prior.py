@@ -1,0 +1,130 @@
+"""Per-category size priors: how large one instance of a concept usually is, seen from above.
+
+The default instance method (:mod:`.instances`) compares the *footprint* of a voxel cluster —
+the area of the xy cells its nodes cover, after closing gaps of one cell (chair legs) and filling
+holes — with the footprint of a single instance of its category, to decide how many touching
+instances the cluster holds. A footprint is robust to what a fitted field leaves out: an unseen
+side or the hidden face where two objects touch removes voxels but hardly changes the footprint.
+
+A :class:`SizePrior` is learnt from scenes with ground truth (:meth:`SizePrior.from_instances`:
+footprints of ground-truth instances measured the same way), or falls back to
+:data:`TYPICAL_FOOTPRINT_M2`, common-sense sizes of indoor objects.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+# Typical footprint (square metres) of one instance: (median, largest usual). Common-sense sizes
+# of furniture and household objects, used when no prior was learnt.
+TYPICAL_FOOTPRINT_M2: dict[str, tuple[float, float]] = {
+    "chair": (0.25, 0.36), "pillow": (0.25, 0.32), "stool": (0.12, 0.2),
+    "armchair": (0.6, 0.8), "sofa": (1.8, 2.8), "bed": (3.0, 4.0), "table": (1.0, 2.0),
+    "coffee table": (0.6, 1.0), "dining table": (1.4, 2.4), "desk": (0.8, 1.3),
+    "nightstand": (0.2, 0.3), "cabinet": (0.5, 1.0), "bookshelf": (0.4, 0.8),
+    "book": (0.03, 0.06), "cup": (0.008, 0.015), "bowl": (0.03, 0.05), "plant": (0.1, 0.25),
+    "lamp": (0.1, 0.2), "tv": (0.15, 0.3), "monitor": (0.08, 0.15), "toilet": (0.3, 0.4),
+    "sink": (0.3, 0.5), "bathtub": (1.2, 1.6), "rug": (2.5, 6.0), "vase": (0.02, 0.04),
+    "clock": (0.02, 0.05), "picture": (0.03, 0.08), "mirror": (0.05, 0.1),
+}
+
+
+def footprint_cells(points: np.ndarray, cell: float) -> np.ndarray:
+    """(k, 2) int64 xy cells of side ``cell`` covered by ``points`` (n, 3) world, after closing
+    one-cell gaps and filling holes."""
+    from scipy import ndimage
+
+    ij = np.floor(np.asarray(points)[:, :2] / cell).astype(np.int64)
+    if len(ij) == 0:
+        return np.zeros((0, 2), np.int64)
+    lo = ij.min(0) - 2
+    size = ij.max(0) - lo + 3
+    mask = np.zeros(size, bool)
+    mask[ij[:, 0] - lo[0], ij[:, 1] - lo[1]] = True
+    mask = ndimage.binary_closing(mask, np.ones((3, 3), bool))
+    mask = ndimage.binary_fill_holes(mask)
+    return np.argwhere(mask) + lo
+
+
+def footprint_area(points: np.ndarray, cell: float) -> float:
+    """Footprint area in square metres of ``points`` (n, 3) world (see :func:`footprint_cells`)."""
+    return float(len(footprint_cells(points, cell))) * cell * cell
+
+
+@dataclass(frozen=True)
+class SizePrior:
+    """Footprint of one instance per category: ``median``, ``largest`` and ``smallest`` usual
+    area, m².
+
+    Learnt from measurements, ``largest`` is the largest single-instance footprint seen: a
+    cluster no larger than that (times a margin) is never split, so categories whose sizes vary
+    a lot (plants, sofas) are split only when a cluster is bigger than any instance seen.
+    """
+
+    median: dict[str, float] = field(default_factory=dict)
+    largest: dict[str, float] = field(default_factory=dict)
+    source: str = "typical sizes"
+    smallest: dict[str, float] = field(default_factory=dict)
+
+    def small(self, label: str) -> float:
+        """The smallest usual single footprint of ``label`` (half the median when unknown)."""
+        return self.smallest.get(label, self.median[label] / 2.0)
+
+    @staticmethod
+    def typical() -> "SizePrior":
+        """The built-in common-sense prior :data:`TYPICAL_FOOTPRINT_M2`."""
+        return SizePrior({k: v[0] for k, v in TYPICAL_FOOTPRINT_M2.items()},
+                         {k: v[1] for k, v in TYPICAL_FOOTPRINT_M2.items()})
+
+    @staticmethod
+    def from_instances(footprints: dict[str, list[float]], source: str = "learnt",
+                       fallback: "SizePrior | None" = None) -> "SizePrior":
+        """A prior from measured single-instance footprints per label (m²): the median, the
+        largest and the smallest; labels with no measurement keep ``fallback``'s values (the
+        typical prior by default)."""
+        fb = SizePrior.typical() if fallback is None else fallback
+        median, largest, smallest = dict(fb.median), dict(fb.largest), dict(fb.smallest)
+        for label, areas in footprints.items():
+            a = np.asarray([x for x in areas if x > 0], np.float64)
+            if len(a):
+                median[label] = float(np.median(a))
+                largest[label] = float(a.max())
+                smallest[label] = float(a.min())
+        return SizePrior(median, largest, source, smallest)
+
+    def knows(self, label: str) -> bool:
+        return label in self.median
+
+    def to_dict(self) -> dict:
+        return {"source": self.source, "median": self.median, "largest": self.largest,
+                "smallest": self.smallest}
+
+    @staticmethod
+    def from_dict(d: dict, path: str | Path | None = None) -> "SizePrior":
+        try:
+            med = {str(k): float(v) for k, v in d["median"].items()}
+            big = {str(k): float(v) for k, v in d["largest"].items()}
+            small = {str(k): float(v) for k, v in d.get("smallest", {}).items()}
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise InputError(f"not a size prior ({exc}); expected {{'median': {{label: m2}}, "
+                             f"'largest': {{label: m2}}}}", path) from exc
+        if set(med) != set(big) or not set(small) <= set(med) or \
+                any(v <= 0 for v in (*med.values(), *big.values(), *small.values())):
+            raise InputError("a size prior needs positive 'median' and 'largest' areas for the "
+                             "same labels", path)
+        return SizePrior(med, big, str(d.get("source", "file")), small)
+
+    @staticmethod
+    def load(path: str | Path) -> "SizePrior":
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise InputError(f"cannot read the size prior ({exc})", path) from exc
+        return SizePrior.from_dict(d, path)

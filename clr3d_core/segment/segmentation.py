@@ -1,0 +1,35 @@
+"""The whole stage in one call: instances, rooms, and each instance's room."""
+
+from __future__ import annotations
+
+from ..jobs import CancelToken
+from .config import SegmentConfig
+from .instances import segment_instances
+from .prior import SizePrior
+from .rooms import assign_rooms, floor_plan, rooms_from_plan
+from .structures import Segmentation, VoxelLabels
+
+
+def segment(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
+            prior: SizePrior | None = None, cancel: CancelToken | None = None) -> Segmentation:
+    """Segment labelled voxels into object instances and rooms.
+
+    Parameters
+    ----------
+    voxels : labelled voxel nodes (world frame, one lattice; see :class:`VoxelLabels`).
+    cfg : the :class:`SegmentConfig` (method, DBSCAN parameters, noise rule, room partition).
+    prior : per-category footprint sizes for the default method (built-in typical sizes if None).
+
+    Returns
+    -------
+    Segmentation with instances (ids 0..n-1, ``room`` set when a floor plan exists) and rooms
+    (ids 0..r-1; none when no floor voxel is labelled).
+    """
+    cfg = SegmentConfig() if cfg is None else cfg
+    instances, dropped = segment_instances(voxels, cfg, prior, cancel=cancel)
+    plan = floor_plan(voxels, cfg)
+    if plan is None:
+        return Segmentation(cfg.method, tuple(instances), (), None, dropped)
+    instances = assign_rooms(plan, voxels, instances)
+    rooms = rooms_from_plan(plan, instances)
+    return Segmentation(cfg.method, tuple(instances), tuple(rooms), plan, dropped)

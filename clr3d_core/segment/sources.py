@@ -1,0 +1,276 @@
+"""Labelled voxels of a scene folder, the input of segmentation, from one of two sources.
+
+* ``field`` — the pipeline's path: the scene's radiance field (the checkpoint under
+  ``SCENE/.clr3d/field/`` when present, else fitted with a preset and saved there) and
+  per-pixel labels — from the semantic masks (one-hot of each pixel's instance label, plus a
+  "no label" channel: the paper's "w/ Semantic" setting) or from the ``lseg`` pixel encoder
+  (argmax against the text embeddings of the label names) — fused into the occupied voxels
+  (:func:`clr3d_core.features.fuse_features`); each node takes its argmax label, and its density
+  is the one-voxel alpha ``1 - exp(-sigma)`` in [0, 1], so the paper's threshold 0.5 applies.
+* ``mesh`` — a diagnostic that measures the segmentation algorithms alone: the ground-truth
+  mesh (``gt/mesh.ply`` of ``scene.json``) sampled densely on its surface and voxelised on a
+  lattice of ``voxel_size`` (nodes at integer multiples of it), each node labelled by the
+  ground-truth instance most of its samples belong to. Perfect voxels, perfect labels.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError, SceneError
+from ..jobs import CancelToken, Progress
+from .structures import VoxelLabels
+
+log = logging.getLogger(__name__)
+
+SOURCES = ("field", "mesh")
+NO_LABEL = "<none>"
+
+
+@dataclass(frozen=True)
+class LabelledScene:
+    """Labelled voxels of one scene.
+
+    instance_ids : (M,) int64 ground-truth instance id per node (-1: none), known for the
+        ``mesh`` source only (None otherwise).
+    """
+
+    voxels: VoxelLabels
+    source: str
+    instance_ids: np.ndarray | None = None
+    notes: tuple[str, ...] = ()
+
+
+def _labels_of(scene) -> dict[int, str]:
+    labels = dict(scene.labels)
+    if not labels and scene.ground_truth is not None:
+        labels = scene.ground_truth.labels()
+    if not labels:
+        raise SceneError("no instance labels (semantic.json or scene.json) to segment with",
+                         scene.root)
+    return labels
+
+
+def _records(scene):
+    gt = scene.ground_truth
+    if gt is None:
+        raise SceneError("no scene.json ground truth: the 'mesh' source needs the "
+                         "ground-truth mesh", scene.root)
+    if gt.mesh_path is None or not gt.mesh_path.is_file():
+        raise SceneError("the ground-truth mesh named in scene.json is missing",
+                         gt.mesh_path or scene.root / "scene.json")
+    return gt, (*gt.objects, *gt.structures)
+
+
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, spacing: float, seed: int = 0
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Random points on a triangle mesh, about one per ``spacing``² of area (at least one per
+    face). Returns (n, 3) float64 points and (n,) int64 face index."""
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    counts = np.maximum(1, np.ceil(area / spacing ** 2)).astype(np.int64)
+    face = np.repeat(np.arange(len(faces)), counts)
+    rng = np.random.default_rng(seed)
+    u, v = rng.random(len(face)), rng.random(len(face))
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    t = tri[face]
+    pts = t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0])
+    return pts, face
+
+
+def mesh_voxels(scene, voxel_size: float = 0.04, seed: int = 0) -> LabelledScene:
+    """The ``mesh`` source: ground-truth surface voxels labelled by ground-truth instance."""
+    import trimesh
+
+    gt, records = _records(scene)
+    try:
+        mesh = trimesh.load(gt.mesh_path, process=False, force="mesh")
+    except Exception as exc:  # noqa: BLE001 - any parse failure is a bad file
+        raise SceneError(f"cannot read the ground-truth mesh ({exc})", gt.mesh_path) from exc
+    verts, faces = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
+    face_inst = np.full(len(faces), -1, np.int64)
+    for r in records:
+        if r.mesh_faces is not None:
+            face_inst[r.mesh_faces[0]:r.mesh_faces[1]] = r.id
+    pts, face = sample_surface(verts, faces, voxel_size / 2.0, seed)
+    inst = face_inst[face]
+    keep = inst >= 0
+    pts, inst = pts[keep], inst[keep]
+    ijk = np.rint(pts / voxel_size).astype(np.int64)
+    lo = ijk.min(0)
+    span = ijk.max(0) - lo + 1
+    vkey = ((ijk[:, 0] - lo[0]) * span[1] + (ijk[:, 1] - lo[1])) * span[2] + (ijk[:, 2] - lo[2])
+    ids = np.unique(inst)
+    pair, counts = np.unique(vkey * len(ids) + np.searchsorted(ids, inst), return_counts=True)
+    pv, pi = pair // len(ids), pair % len(ids)
+    order = np.lexsort((-counts, pv))
+    first = order[np.r_[True, pv[order][1:] != pv[order][:-1]]]
+    node_v, node_inst = pv[first], ids[pi[first]]
+    node_ijk = np.stack(np.unravel_index(node_v, tuple(span)), 1) + lo
+    by_id = {r.id: r.label for r in records}
+    names = tuple(sorted(set(by_id.values())))
+    lab = np.array([names.index(by_id[int(i)]) for i in node_inst], np.int64)
+    log.info("mesh source: %d voxels of %.3f m from %d surface samples", len(lab), voxel_size,
+             len(pts))
+    return LabelledScene(VoxelLabels(node_ijk * voxel_size, voxel_size, lab, names), "mesh",
+                         node_inst.astype(np.int64))
+
+
+class OneHotMaps:
+    """Per-frame (h, w, C + 1) one-hot label maps from the semantic masks, built on access.
+
+    Channel ``c < C`` is ``names[c]``; the last channel is "no label" (id 0 or unknown ids).
+    """
+
+    def __init__(self, scene, names: tuple[str, ...], labels: dict[int, str],
+                 stride: int = 1) -> None:
+        from ..scene import images
+
+        self._frames = scene.frames
+        self._load = images.load_semantic
+        self._stride = stride
+        top = max(labels) if labels else 0
+        self._lut = np.full(top + 2, len(names), np.int64)
+        for i, name in labels.items():
+            if i > 0 and name in names:
+                self._lut[i] = names.index(name)
+        self._eye = np.eye(len(names) + 1, dtype=np.float32)
+
+    def __len__(self) -> int:
+        return len(self._frames)
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        ids = self._load(self._frames[i])[::self._stride, ::self._stride]
+        ids = np.where((ids >= 0) & (ids < len(self._lut)), ids, len(self._lut) - 1)
+        return self._eye[self._lut[ids]]
+
+
+class LsegLabelMaps(OneHotMaps):
+    """Per-frame one-hot maps of the ``lseg`` pixel encoder's labels: each pixel's embedding is
+    compared with the text embeddings of ``names`` and takes the best (argmax); no ground truth
+    is read. Same channels as :class:`OneHotMaps` (the "no label" channel stays empty)."""
+
+    def __init__(self, scene, names: tuple[str, ...], stride: int = 2) -> None:
+        from ..features.lseg import LsegExtractor
+        from ..scene import images
+
+        self._frames = scene.frames
+        self._read = images.load_image
+        self._extractor = LsegExtractor(stride=stride)
+        self._text = self._extractor.text_embeddings(names)
+        self._eye = np.eye(len(names) + 1, dtype=np.float32)
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        from ..features.segmentation_scores import label_map
+
+        feats = self._extractor.extract(self._read(self._frames[i]))
+        return self._eye[label_map(feats, self._text, feats.shape[:2])]
+
+
+def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None,
+                 voxel_size: float | None = None, stride: int = 1, device: str = "cpu",
+                 features: str = "semantic", progress: Progress | None = None,
+                 cancel: CancelToken | None = None) -> LabelledScene:
+    """The ``field`` source (see the module docstring).
+
+    When the scene has no field checkpoint, one is fitted with preset ``preset_name`` (its
+    ``iterations`` and ``voxel_size`` overridden when given) and saved. The fused labelled voxels
+    are kept in ``SCENE/.clr3d/segment/voxels_<features>.npz`` and reused while the checkpoint
+    file is unchanged. ``features`` is
+    ``semantic`` (the semantic masks, subsampled by ``stride``) or ``lseg`` (the trained pixel
+    encoder's per-pixel argmax over the scene's label names; needs its shipped weights).
+    """
+    from ..features import fuse_features
+    from ..field import checkpoint_path, fit, frame_data_from_scene, load_checkpoint, preset
+
+    if features not in ("semantic", "lseg"):
+        raise InputError(f"unknown pixel features {features!r}; choose semantic or lseg")
+    if features == "semantic" and not scene.has_semantic:
+        raise SceneError("the 'field' source with semantic features needs semantic masks on "
+                         "every frame", scene.root)
+    labels = _labels_of(scene)
+    ckpt = checkpoint_path(scene.root)
+    cache = scene.output_dir / "segment" / f"voxels_{features}.npz"
+    cached = _read_cache(cache, ckpt, stride)
+    if cached is not None:
+        return LabelledScene(cached, "field", None, (f"reused the fused labels {cache}",))
+    data = frame_data_from_scene(scene)
+    notes = []
+    if ckpt.is_file():
+        field, info = load_checkpoint(ckpt, device)
+        cfg = info.config
+        notes.append(f"reused the field checkpoint {ckpt} ({info.mode}, step {info.step})")
+    else:
+        cfg = preset(preset_name)
+        if iterations is not None:
+            cfg = cfg.replace(iterations=iterations)
+        if voxel_size is not None:
+            cfg = cfg.replace(voxel_size=voxel_size)
+        res = fit(data, cfg, None, progress=progress, cancel=cancel, checkpoint=ckpt,
+                  device=device, evaluate=False)
+        field = res.field
+        notes.append(f"fitted the field ({res.mode}, {res.steps} steps, {res.seconds:.0f} s) "
+                     f"and saved it to {ckpt}")
+    names = tuple(sorted(set(labels.values())))
+    maps = (OneHotMaps(scene, names, labels, stride) if features == "semantic"
+            else LsegLabelMaps(scene, names, max(stride, 2)))
+    grid = fuse_features(field.cpu(), data, maps, cfg,
+                         progress=progress, cancel=cancel)
+    scores = grid.features[:, :len(names)]
+    lab = scores.argmax(1).astype(np.int64)
+    lab[grid.features.argmax(1) == len(names)] = -1
+    sigma = field.node_sigma().reshape(-1).cpu().numpy()[grid.rows]
+    density = (1.0 - np.exp(-sigma)).astype(np.float32)
+    vox = VoxelLabels(grid.points(), grid.geometry.voxel_size, lab, names, density)
+    _write_cache(cache, ckpt, stride, vox)
+    return LabelledScene(vox, "field", None, tuple(notes))
+
+
+def _cache_key(ckpt, stride: int) -> dict:
+    st = ckpt.stat()
+    return {"checkpoint_size": st.st_size, "checkpoint_mtime_ns": st.st_mtime_ns,
+            "stride": int(stride), "version": 1}
+
+
+def _write_cache(path, ckpt, stride: int, vox: VoxelLabels) -> None:
+    """Keep the fused labelled voxels beside the field (valid while the checkpoint is)."""
+    import json
+
+    from ..storage import write_npz
+
+    meta = {"key": _cache_key(ckpt, stride), "label_names": list(vox.label_names),
+            "voxel_size": vox.voxel_size}
+    write_npz(path, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), points=vox.points,
+              labels=vox.labels, density=vox.density)
+
+
+def _read_cache(path, ckpt, stride: int) -> VoxelLabels | None:
+    """The cached labelled voxels of :func:`_write_cache`, or None when missing or stale."""
+    import json
+
+    if not path.is_file() or not ckpt.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(z["meta"].tobytes().decode())
+            if meta.get("key") != _cache_key(ckpt, stride):
+                return None
+            return VoxelLabels(z["points"], float(meta["voxel_size"]),
+                               z["labels"].astype(np.int64), tuple(meta["label_names"]),
+                               z["density"])
+    except (OSError, ValueError, KeyError, InputError) as exc:
+        log.warning("ignoring an unreadable label cache %s (%s)", path, exc)
+        return None
+
+
+def scene_voxels(scene, source: str, voxel_size: float = 0.04, **field_options) -> LabelledScene:
+    """Labelled voxels of ``scene`` from ``source`` ("field" or "mesh")."""
+    if source == "mesh":
+        return mesh_voxels(scene, voxel_size)
+    if source == "field":
+        return field_voxels(scene, **field_options)
+    raise InputError(f"unknown label source {source!r}; choose one of {', '.join(SOURCES)}")
