@@ -3,7 +3,8 @@
 Modules: :mod:`.grid` (grid geometry, conventions, fused trilinear lookup), :mod:`.config`
 (``FieldConfig`` and the presets), :mod:`.frames` (in-memory frames, rays, bounds), :mod:`.model`
 (the field), :mod:`.render` (samplers and compositing), :mod:`.views` (whole cameras),
-:mod:`.depth_init`, :mod:`.fit`, :mod:`.checkpoint`, :mod:`.mesh`, :mod:`.evaluate`.
+:mod:`.depth_init`, :mod:`.fit`, :mod:`.checkpoint`, :mod:`.mesh`, :mod:`.evaluate`,
+:mod:`.scene_field` (a scene folder's field: its checkpoint, or a fit saved as one).
 
 torch and open3d are imported inside the functions that need them.
 """

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SceneError
 from ..jobs import CancelToken, Progress
 from ..storage import write_json
 
@@ -48,9 +47,10 @@ class SceneFeatures:
 
 
 def _key(ckpt, extractor_name: str, stride: int) -> dict:
-    st = ckpt.stat()
-    return {"checkpoint_size": st.st_size, "checkpoint_mtime_ns": st.st_mtime_ns,
-            "extractor": extractor_name, "stride": int(stride), "version": 1}
+    from ..field.scene_field import checkpoint_key
+
+    return {**checkpoint_key(ckpt), "extractor": extractor_name, "stride": int(stride),
+            "version": 1}
 
 
 def scene_features(scene, extractor, extractor_name: str, stride: int, preset_name: str = "fast",
@@ -58,26 +58,12 @@ def scene_features(scene, extractor, extractor_name: str, stride: int, preset_na
                    cancel: CancelToken | None = None) -> SceneFeatures:
     """Load or build the scene's feature grid for ``extractor`` (see the module docstring)."""
     from ..features import fuse_features, load_feature_grid, save_feature_grid
-    from ..field import checkpoint_path, fit, frame_data_from_scene, load_checkpoint, preset
+    from ..field import frame_data_from_scene
+    from ..field.scene_field import scene_field
 
-    if not scene.has_poses:
-        raise SceneError("grounding needs posed frames; estimate poses first", scene.root)
-    ckpt = checkpoint_path(scene.root)
-    notes = []
-    data = None
-    if ckpt.is_file():
-        field, info = load_checkpoint(ckpt)
-        cfg = info.config
-        notes.append(f"reused the field checkpoint {ckpt}")
-    else:
-        data = frame_data_from_scene(scene)
-        cfg = preset(preset_name)
-        if iterations is not None:
-            cfg = cfg.replace(iterations=iterations)
-        res = fit(data, cfg, None, progress=progress, cancel=cancel, checkpoint=ckpt,
-                  evaluate=False)
-        field = res.field
-        notes.append(f"fitted the field ({res.steps} steps) and saved it to {ckpt}")
+    sf = scene_field(scene, preset_name, iterations, progress=progress, cancel=cancel)
+    field, cfg, ckpt = sf.field, sf.config, sf.checkpoint
+    notes = [sf.note]
     path = scene.output_dir / "features" / f"{extractor_name}.npz"
     meta = path.with_suffix(".json")
     key = _key(ckpt, extractor_name, stride)
@@ -89,7 +75,7 @@ def scene_features(scene, extractor, extractor_name: str, stride: int, preset_na
         if same:
             notes.append(f"reused the feature grid {path}")
             return SceneFeatures(load_feature_grid(path), field, cfg, tuple(notes))
-    data = data if data is not None else frame_data_from_scene(scene)
+    data = frame_data_from_scene(scene)
     grid = fuse_features(field.cpu(), data, ExtractedMaps(scene, extractor), cfg,
                          progress=progress, cancel=cancel)
     save_feature_grid(path, grid)

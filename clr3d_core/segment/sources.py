@@ -185,7 +185,8 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     encoder's per-pixel argmax over the scene's label names; needs its shipped weights).
     """
     from ..features import fuse_features
-    from ..field import checkpoint_path, fit, frame_data_from_scene, load_checkpoint, preset
+    from ..field import checkpoint_path, frame_data_from_scene
+    from ..field.scene_field import scene_field
 
     if features not in ("semantic", "lseg"):
         raise InputError(f"unknown pixel features {features!r}; choose semantic or lseg")
@@ -199,22 +200,10 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     if cached is not None:
         return LabelledScene(cached, "field", None, (f"reused the fused labels {cache}",))
     data = frame_data_from_scene(scene)
-    notes = []
-    if ckpt.is_file():
-        field, info = load_checkpoint(ckpt, device)
-        cfg = info.config
-        notes.append(f"reused the field checkpoint {ckpt} ({info.mode}, step {info.step})")
-    else:
-        cfg = preset(preset_name)
-        if iterations is not None:
-            cfg = cfg.replace(iterations=iterations)
-        if voxel_size is not None:
-            cfg = cfg.replace(voxel_size=voxel_size)
-        res = fit(data, cfg, None, progress=progress, cancel=cancel, checkpoint=ckpt,
-                  device=device, evaluate=False)
-        field = res.field
-        notes.append(f"fitted the field ({res.mode}, {res.steps} steps, {res.seconds:.0f} s) "
-                     f"and saved it to {ckpt}")
+    sf = scene_field(scene, preset_name, iterations, voxel_size, device, data=data,
+                     progress=progress, cancel=cancel)
+    field, cfg = sf.field, sf.config
+    notes = [sf.note]
     names = tuple(sorted(set(labels.values())))
     maps = (OneHotMaps(scene, names, labels, stride) if features == "semantic"
             else LsegLabelMaps(scene, names, max(stride, 2)))
@@ -231,9 +220,9 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
 
 
 def _cache_key(ckpt, stride: int) -> dict:
-    st = ckpt.stat()
-    return {"checkpoint_size": st.st_size, "checkpoint_mtime_ns": st.st_mtime_ns,
-            "stride": int(stride), "version": 1}
+    from ..field.scene_field import checkpoint_key
+
+    return {**checkpoint_key(ckpt), "stride": int(stride), "version": 1}
 
 
 def _write_cache(path, ckpt, stride: int, vox: VoxelLabels) -> None:
