@@ -29,9 +29,9 @@ def _info(win) -> dict[str, str]:
 
 def test_open_scene_fills_info_and_frames(window, qtbot, tiny_scene):
     root = tiny_scene(n=4)
-    with qtbot.waitSignal(window.open_scene(root).signals.finished, timeout=10000):
-        pass
-    qtbot.waitUntil(lambda: window.scene is not None)
+    # the window's own slots are connected before the job starts, so wait on its state
+    window.open_scene(root)
+    qtbot.waitUntil(lambda: window.scene is not None, timeout=10000)
     info = _info(window)
     assert info["layout"] == "transforms"
     assert info["frames"] == "4"
@@ -46,9 +46,8 @@ def test_open_scene_fills_info_and_frames(window, qtbot, tiny_scene):
 def test_bad_folder_is_a_message_not_a_crash(window, qtbot, tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
-    with qtbot.waitSignal(window.open_scene(empty).signals.failed, timeout=10000):
-        pass
-    qtbot.waitUntil(lambda: window.last_error is not None)
+    window.open_scene(empty)
+    qtbot.waitUntil(lambda: window.last_error is not None, timeout=10000)
     assert str(empty) in window.last_error
     assert window.scene is None
 

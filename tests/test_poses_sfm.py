@@ -18,7 +18,8 @@ from clr3d_core.storage import write_png
 
 from poses_scene import write_room
 
-CFG = PosesConfig(num_threads=2)
+# one thread: COLMAP is seeded, and single-threaded mapping makes the run repeatable
+CFG = PosesConfig(num_threads=1)
 
 
 def _digest(folder: Path) -> dict[str, str]:

@@ -22,53 +22,50 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import SceneError
 from ..jobs import CancelToken, check
+from ..options import option
 from ..scene.structures import Intrinsics
 from .structures import House
 
 log = logging.getLogger(__name__)
 
 
-def _help(text: str, default):
-    return field(default=default, metadata={"help": text})
-
-
 @dataclass(frozen=True)
 class DepthRule:
     """The official 3DMV-VQA rule for keeping a view, on its valid (> 0) depth values."""
 
-    min_depth_m: float = _help("the nearest valid depth must be greater than this", 0.2)
-    min_mean_m: float = _help("the mean valid depth must be at least this", 1.0)
-    max_range_m: tuple[float, float] = _help("the farthest valid depth must lie in this range",
-                                             (1.5, 4.0))
-    min_valid_fraction: float = _help(
-        "fraction of pixels that must hit geometry (a view into the void is useless)", 0.5)
+    min_depth_m: float = option(0.2, "the nearest valid depth must be greater than this")
+    min_mean_m: float = option(1.0, "the mean valid depth must be at least this")
+    max_range_m: tuple[float, float] = option(
+        (1.5, 4.0), "the farthest valid depth must lie in this range")
+    min_valid_fraction: float = option(
+        0.5, "fraction of pixels that must hit geometry (a view into the void is useless)")
 
 
 @dataclass(frozen=True)
 class AgentConfig:
     """How the exploring agent moves and where it looks (lengths in metres, angles in degrees)."""
 
-    cell_m: float = _help("side of an occupancy-grid cell", 0.05)
-    body_radius_m: float = _help("free floor is at least this far from every obstacle", 0.25)
-    body_height_m: float = _help("top of the height band in which geometry blocks the agent", 1.8)
-    obstacle_min_z_m: float = _help("geometry lower than this (rugs, the floor) does not block",
-                                    0.05)
-    room_margin_m: float = _help("room floor polygons are widened by this to join doorways", 0.3)
-    point_spacing_m: float = _help("navigable points are at least this far apart", 0.5)
-    camera_height_m: float = _help("camera height above the floor", 1.5)
-    views_per_point: int = _help("views taken at each navigable point", 12)
-    yaw_step_deg: float = _help("yaw between consecutive views at a point", 30.0)
-    pitch_jitter_deg: float = _help("pitch is drawn uniformly in +-this", 10.0)
-    path_step_m: float = _help("distance between views taken along a path", 1.0)
-    look_ahead_m: float = _help("a path view looks towards the path point this far ahead", 0.5)
-    plan_width: int = _help("width (px) of the cheap depth renders used to plan the capture", 32)
-    rule: DepthRule = _help("the keep rule", DepthRule())
+    cell_m: float = option(0.05, "side of an occupancy-grid cell")
+    body_radius_m: float = option(0.25, "free floor is at least this far from every obstacle")
+    body_height_m: float = option(1.8, "top of the height band in which geometry blocks the agent")
+    obstacle_min_z_m: float = option(
+        0.05, "geometry lower than this (rugs, the floor) does not block")
+    room_margin_m: float = option(0.3, "room floor polygons are widened by this to join doorways")
+    point_spacing_m: float = option(0.5, "navigable points are at least this far apart")
+    camera_height_m: float = option(1.5, "camera height above the floor")
+    views_per_point: int = option(12, "views taken at each navigable point")
+    yaw_step_deg: float = option(30.0, "yaw between consecutive views at a point")
+    pitch_jitter_deg: float = option(10.0, "pitch is drawn uniformly in +-this")
+    path_step_m: float = option(1.0, "distance between views taken along a path")
+    look_ahead_m: float = option(0.5, "a path view looks towards the path point this far ahead")
+    plan_width: int = option(32, "width (px) of the cheap depth renders used to plan the capture")
+    rule: DepthRule = option(DepthRule(), "the keep rule")
 
 
 def keep_depth(depth: np.ndarray, rule: DepthRule = DepthRule()) -> bool:

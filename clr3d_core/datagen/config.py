@@ -6,9 +6,10 @@ whole house of 4-8 rooms. Every length is in metres.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 from ..errors import InputError
+from ..options import option
 
 LEVELS = ("single-room", "multi-room", "house")
 """Scene levels, smallest first."""
@@ -20,50 +21,46 @@ ROOM_COUNTS = {"single-room": (1, 1), "multi-room": (2, 3), "house": (4, 8)}
 """Inclusive range of the number of rooms per level."""
 
 
-def _help(text: str, default):
-    return field(default=default, metadata={"help": text})
-
-
 @dataclass(frozen=True)
 class HouseConfig:
     """How one procedural house is generated; the same config always gives the same house."""
 
-    level: str = _help('"single-room", "multi-room" (2-3 adjacent rooms joined by doorways) or '
-                       '"house" (4-8 rooms).', "single-room")
-    seed: int = _help("Seed of the one random generator threaded through every step.", 0)
-    grid_m: float = _help("Floor-plan grid cell; room sides are multiples of it.", 0.5)
-    single_room_side_m: tuple[float, float] = _help(
-        "Range of a side of a single room (level single-room).", (3.5, 6.0))
-    room_side_m: tuple[float, float] = _help(
-        "Range of a side of a bedroom, kitchen or office in multi-room scenes and houses.",
-        (3.0, 5.0))
-    large_room_side_m: tuple[float, float] = _help(
-        "Range of a side of a living or dining room in multi-room scenes and houses.", (3.5, 6.0))
-    bathroom_side_m: tuple[float, float] = _help("Range of a side of a bathroom.", (2.0, 3.0))
-    l_shape_probability: float = _help(
-        "Chance that a large enough room is L-shaped (a corner notch is cut off).", 0.25)
-    wall_height_m: tuple[float, float] = _help("Range of the wall (ceiling) height.", (2.6, 2.8))
-    wall_thickness_m: float = _help(
-        "Thickness of a wall; a shared wall is split half to each room.", 0.12)
-    door_width_m: float = _help("Clear width of a doorway.", 0.9)
-    door_height_m: float = _help("Clear height of a doorway.", 2.05)
-    extra_door_probability: float = _help(
-        "In houses, chance of an extra doorway between rooms that already connect otherwise.", 0.3)
-    window_width_m: tuple[float, float] = _help("Range of a window's width.", (0.9, 1.6))
-    window_height_m: float = _help("Height of a window opening.", 1.2)
-    window_sill_m: float = _help("Height of a window's sill above the floor.", 0.9)
-    max_windows_per_room: int = _help("Most windows on the exterior walls of one room.", 2)
-    furniture_density: float = _help(
-        "Scales how many optional floor objects a room gets (1 = typical, 0 = only the core "
-        "furniture of the room type).", 1.0)
-    small_object_density: float = _help(
-        "Scales how many small objects are put on and inside furniture.", 1.0)
-    agent_radius_m: float = _help(
-        "Radius of the camera agent; free floor narrower than twice this is not walkable.", 0.2)
-    min_free_fraction: float = _help(
-        "Smallest fraction of a room's floor that must stay free of floor objects.", 0.4)
-    door_clearance_m: float = _help(
-        "Depth of the zone kept clear in front of each doorway, on both sides.", 1.0)
+    level: str = option("single-room", '"single-room", "multi-room" (2-3 adjacent rooms joined by '
+                                       'doorways) or "house" (4-8 rooms).')
+    seed: int = option(0, "Seed of the one random generator threaded through every step.")
+    grid_m: float = option(0.5, "Floor-plan grid cell; room sides are multiples of it.")
+    single_room_side_m: tuple[float, float] = option(
+        (3.5, 6.0), "Range of a side of a single room (level single-room).")
+    room_side_m: tuple[float, float] = option(
+        (3.0, 5.0), "Range of a side of a bedroom, kitchen or office in multi-room scenes and "
+                    "houses.")
+    large_room_side_m: tuple[float, float] = option(
+        (3.5, 6.0), "Range of a side of a living or dining room in multi-room scenes and houses.")
+    bathroom_side_m: tuple[float, float] = option((2.0, 3.0), "Range of a side of a bathroom.")
+    l_shape_probability: float = option(
+        0.25, "Chance that a large enough room is L-shaped (a corner notch is cut off).")
+    wall_height_m: tuple[float, float] = option((2.6, 2.8), "Range of the wall (ceiling) height.")
+    wall_thickness_m: float = option(
+        0.12, "Thickness of a wall; a shared wall is split half to each room.")
+    door_width_m: float = option(0.9, "Clear width of a doorway.")
+    door_height_m: float = option(2.05, "Clear height of a doorway.")
+    extra_door_probability: float = option(
+        0.3, "In houses, chance of an extra doorway between rooms that already connect otherwise.")
+    window_width_m: tuple[float, float] = option((0.9, 1.6), "Range of a window's width.")
+    window_height_m: float = option(1.2, "Height of a window opening.")
+    window_sill_m: float = option(0.9, "Height of a window's sill above the floor.")
+    max_windows_per_room: int = option(2, "Most windows on the exterior walls of one room.")
+    furniture_density: float = option(
+        1.0, "Scales how many optional floor objects a room gets (1 = typical, 0 = only the core "
+             "furniture of the room type).")
+    small_object_density: float = option(
+        1.0, "Scales how many small objects are put on and inside furniture.")
+    agent_radius_m: float = option(
+        0.2, "Radius of the camera agent; free floor narrower than twice this is not walkable.")
+    min_free_fraction: float = option(
+        0.4, "Smallest fraction of a room's floor that must stay free of floor objects.")
+    door_clearance_m: float = option(
+        1.0, "Depth of the zone kept clear in front of each doorway, on both sides.")
 
     def __post_init__(self) -> None:
         if self.level not in LEVELS:

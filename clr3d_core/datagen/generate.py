@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import InputError, SceneError
 from ..jobs import CancelToken, Progress, check, report
+from ..options import option
 from ..scene.structures import Intrinsics
 from .agent import AgentConfig
 from .config import LEVELS
@@ -35,25 +36,21 @@ PREVIEW_VIEWS = 16
 """Number of sample views on the contact sheet."""
 
 
-def _help(text: str, default):
-    return field(default=default, metadata={"help": text})
-
-
 @dataclass(frozen=True)
 class GenerateConfig:
     """One generated scene: which house, how many views, at what size."""
 
-    level: str = _help('"single-room", "multi-room" or "house"', "single-room")
-    seed: int = _help("seed of the house and of the agent (same seed, same scene)", 0)
-    views: int | None = _help("number of kept views; None = the level's default "
-                              "(100 / 300 / 600)", None)
-    width: int = _help("image width (px)", 256)
-    height: int = _help("image height (px)", 256)
-    preview: bool = _help("also write preview/floorplan.png and preview/views.png", False)
-    questions: bool = _help("also write questions.json: templated questions about the ground "
-                            "truth, answered on it", True)
-    agent: AgentConfig = _help("how the camera agent explores", AgentConfig())
-    shading: ShadingConfig = _help("how the ray caster shades", ShadingConfig())
+    level: str = option("single-room", '"single-room", "multi-room" or "house"')
+    seed: int = option(0, "seed of the house and of the agent (same seed, same scene)")
+    views: int | None = option(None, "number of kept views; None = the level's default "
+                                     "(100 / 300 / 600)")
+    width: int = option(256, "image width (px)")
+    height: int = option(256, "image height (px)")
+    preview: bool = option(False, "also write preview/floorplan.png and preview/views.png")
+    questions: bool = option(True, "also write questions.json: templated questions about the "
+                                   "ground truth, answered on it")
+    agent: AgentConfig = option(AgentConfig(), "how the camera agent explores")
+    shading: ShadingConfig = option(ShadingConfig(), "how the ray caster shades")
 
     def __post_init__(self) -> None:
         if self.level not in LEVELS:

@@ -24,13 +24,14 @@ import logging
 import math
 import re
 from collections import Counter, defaultdict
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError, OutputExistsError
+from ..options import option
 from ..reason.executor import ExecutionError, execute
 from ..reason.lexicon import pluralize
 from ..reason.program import Program, ProgramError, Step
@@ -61,27 +62,24 @@ DEFAULT_SYNONYMS = {
 """Concept word -> a synonym never used in generated questions (the "unseen concepts" split)."""
 
 
-def _help(text: str, default):
-    return field(default=default, metadata={"help": text})
-
-
 @dataclass(frozen=True)
 class QuestionConfig:
     """How questions are generated for one scene."""
 
-    per_template: int = _help("Most questions kept per template per scene.", 3)
-    attempts: int = _help("Random slot fillings tried per template per scene.", 30)
-    margin_m: float = _help("Every distance, size and left/right decision, comparative and "
-                            "superlative must be clear by this much (metres); others are "
-                            "rejected as ambiguous.", 0.1)
-    contact_margin_m: float = _help("The same for the contact relations (inside, above, below, "
-                                    "on top of), decided on a centimetre scale.", 0.02)
-    max_hops: int = _help("Most relation hops in one question (1 to 3).", 3)
-    families: tuple[int, ...] = _help("Families to generate: 0 concept, 1 counting, "
-                                      "2 relation, 3 comparison.", (0, 1, 2, 3))
-    templates: tuple[str, ...] = _help("Template ids to use (empty: all).", ())
-    vocabulary: tuple[str, ...] = _help("Concept words that may be asked about even when "
-                                        "absent from the scene.", DEFAULT_VOCABULARY)
+    per_template: int = option(3, "Most questions kept per template per scene.")
+    attempts: int = option(30, "Random slot fillings tried per template per scene.")
+    margin_m: float = option(0.1, "Every distance, size and left/right decision, comparative and "
+                                  "superlative must be clear by this much (metres); others are "
+                                  "rejected as ambiguous.")
+    contact_margin_m: float = option(0.02, "The same for the contact relations (inside, above, "
+                                           "below, on top of), decided on a centimetre scale.")
+    max_hops: int = option(3, "Most relation hops in one question (1 to 3).")
+    families: tuple[int, ...] = option((0, 1, 2, 3), "Families to generate: 0 concept, 1 counting, "
+                                                     "2 relation, 3 comparison.")
+    templates: tuple[str, ...] = option((), "Template ids to use (empty: all).")
+    vocabulary: tuple[str, ...] = option(DEFAULT_VOCABULARY, "Concept words that may be asked "
+                                                             "about even when absent from the "
+                                                             "scene.")
 
     def __post_init__(self) -> None:
         if self.per_template < 1 or self.attempts < 1:

@@ -2,7 +2,9 @@
 
 Each template is a function ``fn(slots) -> (text, Program) | None`` registered with
 :func:`template` under an id, a family (0 concept, 1 counting, 2 relation, 3 comparison), the
-number of relation hops, and the least number of rooms a scene needs for it. ``slots`` is a
+number of relation hops, and the least number of rooms a scene needs for it; a body that several
+templates share (:mod:`clr3d_core.datagen.templates_shapes`) is registered once per id with its
+arguments by :func:`register`. ``slots`` is a
 :class:`Slots` that samples concept words, room types and *referring expressions* (a unique
 description of one object, "the cup on top of the table close to the sofa") from the scene.
 
@@ -53,6 +55,19 @@ def template(id: str, family: int, hops: int = 0, min_rooms: int = 1):
         TEMPLATES[id] = Template(id, family, hops, min_rooms, fn)
         return fn
     return deco
+
+
+def register(id: str, family: int, fn: Callable[..., "tuple[str, Program] | None"], *args,
+             hops: int = 0, min_rooms: int = 1) -> None:
+    """Register ``fn(slots, *args)`` under ``id``: one shared body serves several templates.
+
+    Templates are tried in the order they are registered, drawing from one random generator, so
+    the order of the ``register`` and ``template`` calls is part of every generated dataset.
+    """
+    def body(slots: "Slots"):
+        return fn(slots, *args)
+    body.__qualname__ = body.__name__ = f"{fn.__name__}[{id}]"
+    TEMPLATES[id] = Template(id, family, hops, min_rooms, body)
 
 
 def ref_text(ref: Ref) -> str:
@@ -170,6 +185,12 @@ class Slots:
         ids = {a.id for a in anchors}
         return self.pick(sorted({o.label for o in self.objects if o.id not in ids
                                  and self.geo.score(rel, o, anchors) > self.need(rel)}))
+
+    def subject_label(self, rel: str, anchors: tuple[Instance, ...],
+                      p_related: float) -> str | None:
+        """With probability ``p_related`` a label for which ``rel`` to ``anchors`` holds, else
+        any present label (so that both "yes" and "no" answers occur)."""
+        return self.related_label(rel, anchors) if self.rng.random() < p_related else self.label()
 
     def instance(self, ref: Ref) -> Instance:
         """The object of a 0-hop ref."""

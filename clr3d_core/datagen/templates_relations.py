@@ -8,162 +8,65 @@ comparisons compare counts, sizes, distances and left/right under a viewpoint.
 from __future__ import annotations
 
 from ..reason.builder import ProgramBuilder
-from ..reason.lexicon import article, pluralize
+from ..reason.lexicon import pluralize
 from ..reason.relations import RELATIONS
-from .templates import (ANCHORED, Slots, as_question, ref_node, ref_text, room_of_type,
-                        room_with, template)
-from .templates_concepts import COMPARISON, RELATION, count_related, view_prefix, what_question
+from .templates import (ANCHORED, Slots, as_question, ref_node, ref_text, register,
+                        room_of_type, room_with, template)
+from .templates_concepts import COMPARISON, RELATION
+from .templates_shapes import (between, most_question, on_side, other_room_label,
+                               related_question, related_to_ref, two_refs, view_prefix)
 
 
 # --- relation -----------------------------------------------------------------------------------
 
-def _rel_exist(s: Slots, hops: int, definite: bool = False):
-    rel = str(s.pick(ANCHORED))
-    got = s.ref(hops - 1)
-    if got is None:
-        return None
-    ref, anchor = got
-    a = s.related_label(rel, (anchor,)) if s.rng.random() < 0.5 else s.label()
-    if a is None or (definite and a not in s.unique_labels):
-        return None
-    b = ProgramBuilder()
-    b.exist(b.relate(rel, (ref_node(b, ref),), within=b.filter(a)))
-    subject = f"the {a}" if definite else article(a)
-    verb = "Is" if definite else "Is there"
-    return as_question(b, f"{verb} {subject} {RELATIONS[rel].phrase} {ref_text(ref)}?")
+def _anchored(s: Slots, op: str, hops: int, p_related: float | None = None,
+              definite: bool = False):
+    """:func:`related_to_ref` with a random anchored relation and a ``hops``-hop anchor."""
+    return related_to_ref(s, op, str(s.pick(ANCHORED)), hops, p_related, definite)
 
 
-@template("rel_exist_1hop", RELATION, hops=1)
-def _rel_exist_1(s: Slots):
-    return _rel_exist(s, 1)
-
-
-@template("rel_exist_2hop", RELATION, hops=2)
-def _rel_exist_2(s: Slots):
-    return _rel_exist(s, 2)
-
-
-@template("rel_exist_3hop", RELATION, hops=3)
-def _rel_exist_3(s: Slots):
-    return _rel_exist(s, 3)
-
-
-@template("rel_is_1hop", RELATION, hops=1)
-def _rel_is_1(s: Slots):
-    return _rel_exist(s, 1, definite=True)
-
-
-@template("rel_what_2hop", RELATION, hops=2)
-def _rel_what_2(s: Slots):
-    return what_question(s, str(s.pick(ANCHORED)), 1)
-
-
-@template("rel_what_3hop", RELATION, hops=3)
-def _rel_what_3(s: Slots):
-    return what_question(s, str(s.pick(ANCHORED)), 2)
-
-
-@template("rel_count_2hop", RELATION, hops=2)
-def _rel_count_2(s: Slots):
-    return count_related(s, str(s.pick(ANCHORED)), hops=1)
-
-
-@template("between_exist", RELATION, hops=1)
-def _between_exist(s: Slots):
-    first = s.ref(0)
-    if first is None:
-        return None
-    second = s.ref(0, exclude=(first[1].id,))
-    if second is None:
-        return None
-    anchors = (first[1], second[1])
-    a = s.related_label("between", anchors) if s.rng.random() < 0.6 else s.label()
-    if a is None:
-        return None
-    b = ProgramBuilder()
-    b.exist(b.relate("between", (ref_node(b, first[0]), ref_node(b, second[0])),
-                     within=b.filter(a)))
-    return as_question(b, f"Is there {article(a)} between {ref_text(first[0])} and "
-                       f"{ref_text(second[0])}?")
-
-
-def _view_exist(s: Slots, side: str):
-    got = view_prefix(s)
-    if got is None:
-        return None
-    (t, v), prefix = got
-    anchors = (s.instance(t), s.instance(v))
-    a = s.related_label(side, anchors) if s.rng.random() < 0.5 else s.label()
-    if a is None:
-        return None
-    b = ProgramBuilder()
-    b.exist(b.relate(side, (ref_node(b, t), ref_node(b, v)), within=b.filter(a)))
-    return as_question(b, f"{prefix}is there {article(a)} on the {side}?")
-
-
-@template("view_left", RELATION, hops=1)
-def _view_left(s: Slots):
-    return _view_exist(s, "left")
-
-
-@template("view_right", RELATION, hops=1)
-def _view_right(s: Slots):
-    return _view_exist(s, "right")
+register("rel_exist_1hop", RELATION, _anchored, "exist", 0, 0.5, hops=1)
+register("rel_exist_2hop", RELATION, _anchored, "exist", 1, 0.5, hops=2)
+register("rel_exist_3hop", RELATION, _anchored, "exist", 2, 0.5, hops=3)
+register("rel_is_1hop", RELATION, _anchored, "exist", 0, 0.5, True, hops=1)
+register("rel_what_2hop", RELATION, _anchored, "what", 1, hops=2)
+register("rel_what_3hop", RELATION, _anchored, "what", 2, hops=3)
+register("rel_count_2hop", RELATION, _anchored, "count", 1, 0.7, hops=2)
+register("between_exist", RELATION, between, "exist", 0.6, hops=1)
+register("view_left", RELATION, on_side, "exist", "left", 0.5, hops=1)
+register("view_right", RELATION, on_side, "exist", "right", 0.5, hops=1)
 
 
 def _is_size(s: Slots, size: str):
     a = s.unique_label()
     if a is None:
         return None
-    b = ProgramBuilder()
-    b.exist(b.relate(size, (), within=b.filter(a)))
-    return as_question(b, f"Is the {a} {size}?")
+    return related_question("exist", size, (), a, f"Is the {a} {size}?")
 
 
-@template("is_large", RELATION)
-def _is_large(s: Slots):
-    return _is_size(s, "large")
-
-
-@template("is_small", RELATION)
-def _is_small(s: Slots):
-    return _is_size(s, "small")
+register("is_large", RELATION, _is_size, "large")
+register("is_small", RELATION, _is_size, "small")
 
 
 def _most_anchored(s: Slots, rel: str, text: str):
     got = s.ref(0)
     if got is None:
         return None
-    ref, _ = got
-    b = ProgramBuilder()
-    b.query(b.most(rel, (ref_node(b, ref),)))
-    return as_question(b, text.format(ref_text(ref)))
+    return most_question(rel, (got[0],), text.format(ref_text(got[0])))
 
 
-@template("closest", RELATION, hops=1)
-def _closest(s: Slots):
-    return _most_anchored(s, "close", "What is the closest object to {}?")
-
-
-@template("farthest", RELATION, hops=1)
-def _farthest(s: Slots):
-    return _most_anchored(s, "far", "What is the farthest object from {}?")
+register("closest", RELATION, _most_anchored, "close", "What is the closest object to {}?",
+         hops=1)
+register("farthest", RELATION, _most_anchored, "far", "What is the farthest object from {}?",
+         hops=1)
 
 
 def _most_size(s: Slots, size: str):
-    b = ProgramBuilder()
-    b.query(b.most(size))
-    return as_question(b, f"What is the {RELATIONS[size].superlative} object?")
+    return most_question(size, (), f"What is the {RELATIONS[size].superlative} object?")
 
 
-@template("largest", RELATION)
-def _largest(s: Slots):
-    return _most_size(s, "large")
-
-
-@template("smallest", RELATION)
-def _smallest(s: Slots):
-    return _most_size(s, "small")
+register("largest", RELATION, _most_size, "large")
+register("smallest", RELATION, _most_size, "small")
 
 
 @template("largest_in_room_type", RELATION, min_rooms=2)
@@ -171,29 +74,20 @@ def _largest_in_room_type(s: Slots):
     r = s.pick(s.room_types)
     if r is None:
         return None
-    b = ProgramBuilder()
-    b.query(b.most("large", within=room_of_type(b, r)))
-    return as_question(b, f"What is the largest object in the {r}?")
+    return most_question("large", (), f"What is the largest object in the {r}?",
+                         lambda b: room_of_type(b, r))
 
 
 def _most_view(s: Slots, side: str):
     got = view_prefix(s)
     if got is None:
         return None
-    (t, v), prefix = got
-    b = ProgramBuilder()
-    b.query(b.most(side, (ref_node(b, t), ref_node(b, v))))
-    return as_question(b, f"{prefix}what is the {RELATIONS[side].superlative} object?")
+    vp, prefix = got
+    return most_question(side, vp, f"{prefix}what is the {RELATIONS[side].superlative} object?")
 
 
-@template("leftmost", RELATION, hops=1)
-def _leftmost(s: Slots):
-    return _most_view(s, "left")
-
-
-@template("rightmost", RELATION, hops=1)
-def _rightmost(s: Slots):
-    return _most_view(s, "right")
+register("leftmost", RELATION, _most_view, "left", hops=1)
+register("rightmost", RELATION, _most_view, "right", hops=1)
 
 
 # --- comparison ---------------------------------------------------------------------------------
@@ -209,20 +103,15 @@ def _more_count(s: Slots, larger: bool):
     return as_question(b, f"Are there {word} {pluralize(a)} than {pluralize(c)}?")
 
 
-@template("more", COMPARISON)
-def _more(s: Slots):
-    return _more_count(s, True)
-
-
-@template("fewer", COMPARISON)
-def _fewer(s: Slots):
-    return _more_count(s, False)
+register("more", COMPARISON, _more_count, True)
+register("fewer", COMPARISON, _more_count, False)
 
 
 @template("more_in_room_with", COMPARISON, min_rooms=2)
 def _more_in_room_with(s: Slots):
-    a, c = s.label(), s.single_room_label()
-    if c is None or a == c:
+    a = s.label()
+    c = other_room_label(s, a)
+    if c is None:
         return None
     b = ProgramBuilder()
     x = b.count(b.filter(a, within=room_with(b, c)))
@@ -244,29 +133,18 @@ def _more_in_room_type(s: Slots):
     return as_question(b, f"Are there more {pluralize(a)} in the {r1} than in the {r2}?")
 
 
-def _two_refs(s: Slots, exclude: tuple[int, ...] = ()):
-    first = s.ref(0, exclude)
-    if first is None:
-        return None
-    second = s.ref(0, exclude + (first[1].id,))
-    if second is None or second[1].label == first[1].label:
-        return None
-    return first[0], second[0]
-
-
 def _which(s: Slots, rel: str, prefix: str = "", anchors: tuple = ()):
-    ids = tuple(s.instance(r).id for r in anchors)
-    pair = _two_refs(s, ids)
+    pair = two_refs(s, tuple(s.instance(r).id for r in anchors))
     if pair is None:
         return None
+    (r1, _), (r2, _) = pair
     b = ProgramBuilder()
-    b.query(b.more(rel, ref_node(b, pair[0]), ref_node(b, pair[1]),
-                   tuple(ref_node(b, r) for r in anchors)))
+    b.query(b.more(rel, ref_node(b, r1), ref_node(b, r2), tuple(ref_node(b, r) for r in anchors)))
     comp = RELATIONS[rel].comparative
     lead = f"{prefix}which is {comp}" if prefix else f"Which is {comp}"
     if rel in ("close", "far"):
         lead += f" {ref_text(anchors[0])}"
-    return as_question(b, f"{lead}, {ref_text(pair[0])} or {ref_text(pair[1])}?")
+    return as_question(b, f"{lead}, {ref_text(r1)} or {ref_text(r2)}?")
 
 
 def _which_anchored(s: Slots, rel: str):
@@ -276,45 +154,26 @@ def _which_anchored(s: Slots, rel: str):
     return _which(s, rel, anchors=(got[0],))
 
 
-@template("closer", COMPARISON, hops=1)
-def _closer(s: Slots):
-    return _which_anchored(s, "close")
-
-
-@template("farther", COMPARISON, hops=1)
-def _farther(s: Slots):
-    return _which_anchored(s, "far")
-
-
-@template("which_larger", COMPARISON)
-def _which_larger(s: Slots):
-    return _which(s, "large")
-
-
-@template("which_smaller", COMPARISON)
-def _which_smaller(s: Slots):
-    return _which(s, "small")
+register("closer", COMPARISON, _which_anchored, "close", hops=1)
+register("farther", COMPARISON, _which_anchored, "far", hops=1)
+register("which_larger", COMPARISON, _which, "large")
+register("which_smaller", COMPARISON, _which, "small")
 
 
 def _is_bigger(s: Slots, larger: bool):
-    pair = _two_refs(s)
+    pair = two_refs(s)
     if pair is None:
         return None
+    (r1, _), (r2, _) = pair
     b = ProgramBuilder()
-    x, y = ref_node(b, pair[0]), ref_node(b, pair[1])
+    x, y = ref_node(b, r1), ref_node(b, r2)
     (b.larger if larger else b.smaller)(x, y)
     word = "larger" if larger else "smaller"
-    return as_question(b, f"Is {ref_text(pair[0])} {word} than {ref_text(pair[1])}?")
+    return as_question(b, f"Is {ref_text(r1)} {word} than {ref_text(r2)}?")
 
 
-@template("is_larger", COMPARISON)
-def _is_larger(s: Slots):
-    return _is_bigger(s, True)
-
-
-@template("is_smaller", COMPARISON)
-def _is_smaller(s: Slots):
-    return _is_bigger(s, False)
+register("is_larger", COMPARISON, _is_bigger, True)
+register("is_smaller", COMPARISON, _is_bigger, False)
 
 
 def _more_side(s: Slots, side: str):
@@ -325,11 +184,5 @@ def _more_side(s: Slots, side: str):
     return _which(s, side, prefix, anchors=vp)
 
 
-@template("more_left", COMPARISON, hops=1)
-def _more_left(s: Slots):
-    return _more_side(s, "left")
-
-
-@template("more_right", COMPARISON, hops=1)
-def _more_right(s: Slots):
-    return _more_side(s, "right")
+register("more_left", COMPARISON, _more_side, "left", hops=1)
+register("more_right", COMPARISON, _more_side, "right", hops=1)

@@ -3,59 +3,60 @@
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from ..errors import InputError
-
-
-def _f(default, help: str):
-    return field(default=default, metadata={"help": help})
+from ..options import option
 
 
 @dataclass(frozen=True)
 class FieldConfig:
     """How a voxel radiance field is built and fitted (DVGO-style, see :mod:`clr3d_core.field`)."""
 
-    voxel_size: float = _f(0.04, "final node spacing of the density/colour grids, metres")
-    coarse_levels: int = _f(0, "coarse-to-fine: start with voxels 2**levels larger and halve the "
-                                "spacing (progressive scaling) at the steps in upsample_at")
-    upsample_at: tuple[int, ...] = _f((), "steps at which the grids are upsampled (one per level)")
-    colour_mode: str = _f("rgb", "'rgb': a direct RGB grid; 'mlp': a low-dim feature grid decoded "
-                                 "by a small MLP with the view direction (DVGO's fine stage)")
-    colour_dim: int = _f(12, "channels of the low-dim colour grid ('mlp' mode)")
-    mlp_width: int = _f(64, "hidden width of the colour MLP ('mlp' mode)")
-    alpha_init: float = _f(1e-2, "alpha of one voxel-length step at initialisation (DVGO's "
-                                 "alpha_init, sets the softplus shift)")
-    iterations: int = _f(600, "photometric optimisation steps")
-    rays_per_step: int = _f(8192, "rays in each optimisation step")
-    lr_density: float = _f(0.1, "Adam learning rate of the density grid")
-    lr_colour: float = _f(0.1, "Adam learning rate of the colour grid")
-    lr_mlp: float = _f(1e-3, "Adam learning rate of the colour MLP")
-    lr_decay: float = _f(0.1, "learning-rate factor reached at the last step (exponential decay)")
-    tv_weight: float = _f(1e-5, "weight of the total-variation loss on density and colour")
-    tv_every: int = _f(4, "compute the total-variation loss every this many steps")
-    depth_weight: float = _f(0.05, "weight of the L1 loss on rendered depth (depth-guided only)")
-    band: float = _f(0.15, "half-width of the sampling band around the observed/extracted "
-                           "surface, metres")
-    band_samples: int = _f(24, "samples per ray inside the surface band")
-    step_ratio: float = _f(0.5, "whole-ray marching step in voxels (RGB-only and fallback)")
-    near: float = _f(0.1, "near plane of whole-ray marching, metres")
-    far: float = _f(6.0, "far plane of whole-ray marching and of camera-frustum bounds, metres")
-    fast_alpha_threshold: float = _f(1e-4, "low-alpha skipping: samples whose rendering weight is "
-                                           "below this skip the colour lookup")
-    occupancy_threshold: float = _f(1e-3, "a voxel is occupied when its one-voxel alpha exceeds "
-                                          "this; empty space is skipped by marching")
-    shrink_threshold: float = _f(1e-3, "RGB-only progressive scaling: the finer grid covers the "
-                                       "nodes whose one-voxel alpha exceeds this")
-    occupancy_every: int = _f(100, "refresh the occupancy mask every this many steps")
-    init_truncation: float = _f(0.12, "depth-guided init: truncation of the averaged projected "
-                                      "signed distances, metres")
-    init_max_frames: int = _f(48, "depth-guided init: at most this many frames (evenly spread) "
-                                   "are fused")
-    bounds_margin: float = _f(0.1, "margin added around the depth/camera bounds, metres")
-    background: float = _f(0.0, "grey level composited behind the last sample")
-    checkpoint_every: int = _f(200, "write a checkpoint every this many steps (and at the end)")
-    seed: int = _f(0, "random seed of ray sampling")
+    voxel_size: float = option(0.04, "final node spacing of the density/colour grids, metres")
+    coarse_levels: int = option(0, "coarse-to-fine: start with voxels 2**levels larger and halve "
+                                   "the spacing (progressive scaling) at the steps in upsample_at")
+    upsample_at: tuple[int, ...] = option(
+        (), "steps at which the grids are upsampled (one per level)")
+    colour_mode: str = option(
+        "rgb", "'rgb': a direct RGB grid; 'mlp': a low-dim feature grid decoded by a small MLP "
+               "with the view direction (DVGO's fine stage)")
+    colour_dim: int = option(12, "channels of the low-dim colour grid ('mlp' mode)")
+    mlp_width: int = option(64, "hidden width of the colour MLP ('mlp' mode)")
+    alpha_init: float = option(1e-2, "alpha of one voxel-length step at initialisation (DVGO's "
+                                     "alpha_init, sets the softplus shift)")
+    iterations: int = option(600, "photometric optimisation steps")
+    rays_per_step: int = option(8192, "rays in each optimisation step")
+    lr_density: float = option(0.1, "Adam learning rate of the density grid")
+    lr_colour: float = option(0.1, "Adam learning rate of the colour grid")
+    lr_mlp: float = option(1e-3, "Adam learning rate of the colour MLP")
+    lr_decay: float = option(
+        0.1, "learning-rate factor reached at the last step (exponential decay)")
+    tv_weight: float = option(1e-5, "weight of the total-variation loss on density and colour")
+    tv_every: int = option(4, "compute the total-variation loss every this many steps")
+    depth_weight: float = option(
+        0.05, "weight of the L1 loss on rendered depth (depth-guided only)")
+    band: float = option(0.15, "half-width of the sampling band around the observed/extracted "
+                               "surface, metres")
+    band_samples: int = option(24, "samples per ray inside the surface band")
+    step_ratio: float = option(0.5, "whole-ray marching step in voxels (RGB-only and fallback)")
+    near: float = option(0.1, "near plane of whole-ray marching, metres")
+    far: float = option(6.0, "far plane of whole-ray marching and of camera-frustum bounds, metres")
+    fast_alpha_threshold: float = option(1e-4, "low-alpha skipping: samples whose rendering weight "
+                                               "is below this skip the colour lookup")
+    occupancy_threshold: float = option(1e-3, "a voxel is occupied when its one-voxel alpha "
+                                              "exceeds this; empty space is skipped by marching")
+    shrink_threshold: float = option(1e-3, "RGB-only progressive scaling: the finer grid covers "
+                                           "the nodes whose one-voxel alpha exceeds this")
+    occupancy_every: int = option(100, "refresh the occupancy mask every this many steps")
+    init_truncation: float = option(0.12, "depth-guided init: truncation of the averaged projected "
+                                          "signed distances, metres")
+    init_max_frames: int = option(48, "depth-guided init: at most this many frames (evenly spread) "
+                                       "are fused")
+    bounds_margin: float = option(0.1, "margin added around the depth/camera bounds, metres")
+    background: float = option(0.0, "grey level composited behind the last sample")
+    checkpoint_every: int = option(200, "write a checkpoint every this many steps (and at the end)")
+    seed: int = option(0, "random seed of ray sampling")
 
     def __post_init__(self) -> None:
         if self.colour_mode not in ("rgb", "mlp"):

@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from ..errors import InputError
+from ..options import option
 
 MATCHERS = ("auto", "exhaustive", "sequential")
 SCALE_SOURCES = ("auto", "depth", "camera-height", "scale", "none")
-
-
-def _f(default, help: str):
-    return field(default=default, metadata={"help": help})
 
 
 @dataclass(frozen=True)
@@ -25,59 +22,62 @@ class PosesConfig:
     accepts registrations with fewer inliers than COLMAP's defaults.
     """
 
-    matcher: str = _f("auto", "'exhaustive' (every pair; small sets), 'sequential' (neighbours "
-                              "in file-name order; long captures) or 'auto' (exhaustive up to "
-                              "exhaustive_max_images)")
-    exhaustive_max_images: int = _f(250, "'auto' matcher: exhaustive up to this many images")
-    sequential_overlap: int = _f(20, "sequential matcher: match each image with this many "
-                                     "following ones (plus quadratic steps)")
-    max_features: int = _f(8192, "SIFT: most keypoints kept per image")
-    peak_threshold: float = _f(0.001, "SIFT: difference-of-Gaussian peak threshold (COLMAP's "
-                                      "default 0.0067; lower finds more keypoints in flat images)")
-    edge_threshold: float = _f(40.0, "SIFT: edge-response threshold (COLMAP's default 10; higher "
-                                     "keeps more corner-like points on object outlines)")
-    first_octave: int | None = _f(None, "SIFT: first octave of the scale space (-1 doubles the "
-                                        "image, -2 quadruples it); None: -2 for images of at "
-                                        "most 160 px, else -1 (on the 256 px generated rooms "
-                                        "-2 is ~6x slower for about as many registrations)")
-    upright: bool = _f(False, "SIFT: upright descriptors (no orientation; more distinctive when "
-                              "the cameras do not roll)")
-    domain_size_pooling: bool = _f(False, "SIFT: domain-size pooling of descriptors (slower, "
-                                          "sometimes more matches)")
-    max_ratio: float = _f(0.8, "matching: Lowe ratio test threshold")
-    guided_matching: bool = _f(False, "matching: after the first two-view geometry, match again "
-                                     "guided by it (finds many more matches in flat images)")
-    min_inliers: int = _f(10, "two-view verification: fewest inlier matches for an image pair "
-                              "(COLMAP's default 15)")
-    init_min_inliers: int = _f(30, "mapper: fewest inliers of the initial image pair (COLMAP's "
-                                   "default 100)")
-    init_min_tri_angle: float = _f(4.0, "mapper: smallest triangulation angle of the initial "
-                                        "pair, degrees (COLMAP's default 16)")
-    abs_pose_min_inliers: int = _f(15, "mapper: fewest 2D-3D inliers to register an image "
-                                      "(COLMAP's default 30)")
-    min_tri_angle: float = _f(0.5, "mapper: smallest triangulation angle of a kept point, "
-                                   "degrees (COLMAP's default 1.5)")
-    mapping_attempts: int = _f(3, "mapper: runs while the best model has fewer than "
-                                  "retry_below of the images (known intrinsics; each run after "
-                                  "a model that disagrees with the depth maps is stricter)")
-    focal_retry_factors: tuple[float, ...] = _f((0.5, 0.8), "mapper: when the focal length is "
-                                                "unknown, retry with these focal guesses (in "
-                                                "units of the larger image side; 0.5 is a 90 "
-                                                "degree field of view)")
-    retry_below: float = _f(0.5, "mapper: fraction of the images below which mapping is retried")
-    max_mapping_seconds: float = _f(120.0, "mapper: time budget of all mapping attempts together; "
-                                          "mapping stops then and keeps what it registered "
-                                          "(<= 0: no limit)")
-    refine_intrinsics: str = _f("auto", "'auto': refine focal length and radial distortion only "
-                                        "when the intrinsics were guessed; 'yes'; 'no'")
-    scale_source: str = _f("auto", "metric scale: 'auto' (depth if the folder has it, else "
-                                   "camera_height if given, else scale if given, else none), "
-                                   "'depth', 'camera-height', 'scale' or 'none'")
-    camera_height: float | None = _f(None, "prior: height of the cameras above the floor, metres "
-                                           "(used when there is no depth)")
-    scale: float | None = _f(None, "metres per reconstruction unit, stated by the user")
-    num_threads: int = _f(-1, "threads of extraction, matching and mapping (-1: all cores)")
-    seed: int = _f(0, "random seed of COLMAP's RANSAC and mapper")
+    matcher: str = option("auto", "'exhaustive' (every pair; small sets), 'sequential' (neighbours "
+                                  "in file-name order; long captures) or 'auto' (exhaustive up to "
+                                  "exhaustive_max_images)")
+    exhaustive_max_images: int = option(250, "'auto' matcher: exhaustive up to this many images")
+    sequential_overlap: int = option(20, "sequential matcher: match each image with this many "
+                                         "following ones (plus quadratic steps)")
+    max_features: int = option(8192, "SIFT: most keypoints kept per image")
+    peak_threshold: float = option(
+        0.001, "SIFT: difference-of-Gaussian peak threshold (COLMAP's default 0.0067; lower finds "
+               "more keypoints in flat images)")
+    edge_threshold: float = option(40.0, "SIFT: edge-response threshold (COLMAP's default 10; "
+                                         "higher keeps more corner-like points on object outlines)")
+    first_octave: int | None = option(None, "SIFT: first octave of the scale space (-1 doubles the "
+                                            "image, -2 quadruples it); None: -2 for images of at "
+                                            "most 160 px, else -1 (on the 256 px generated rooms "
+                                            "-2 is ~6x slower for about as many registrations)")
+    upright: bool = option(False, "SIFT: upright descriptors (no orientation; more distinctive "
+                                  "when the cameras do not roll)")
+    domain_size_pooling: bool = option(False, "SIFT: domain-size pooling of descriptors (slower, "
+                                              "sometimes more matches)")
+    max_ratio: float = option(0.8, "matching: Lowe ratio test threshold")
+    guided_matching: bool = option(
+        False, "matching: after the first two-view geometry, match again guided by it (finds many "
+               "more matches in flat images)")
+    min_inliers: int = option(10, "two-view verification: fewest inlier matches for an image pair "
+                                  "(COLMAP's default 15)")
+    init_min_inliers: int = option(30, "mapper: fewest inliers of the initial image pair (COLMAP's "
+                                       "default 100)")
+    init_min_tri_angle: float = option(4.0, "mapper: smallest triangulation angle of the initial "
+                                            "pair, degrees (COLMAP's default 16)")
+    abs_pose_min_inliers: int = option(15, "mapper: fewest 2D-3D inliers to register an image "
+                                          "(COLMAP's default 30)")
+    min_tri_angle: float = option(0.5, "mapper: smallest triangulation angle of a kept point, "
+                                       "degrees (COLMAP's default 1.5)")
+    mapping_attempts: int = option(3, "mapper: runs while the best model has fewer than "
+                                      "retry_below of the images (known intrinsics; each run after "
+                                      "a model that disagrees with the depth maps is stricter)")
+    focal_retry_factors: tuple[float, ...] = option((0.5, 0.8), "mapper: when the focal length is "
+                                                    "unknown, retry with these focal guesses (in "
+                                                    "units of the larger image side; 0.5 is a 90 "
+                                                    "degree field of view)")
+    retry_below: float = option(
+        0.5, "mapper: fraction of the images below which mapping is retried")
+    max_mapping_seconds: float = option(
+        120.0, "mapper: time budget of all mapping attempts together; mapping stops then and keeps "
+               "what it registered (<= 0: no limit)")
+    refine_intrinsics: str = option("auto", "'auto': refine focal length and radial distortion "
+                                            "only when the intrinsics were guessed; 'yes'; 'no'")
+    scale_source: str = option("auto", "metric scale: 'auto' (depth if the folder has it, else "
+                                       "camera_height if given, else scale if given, else none), "
+                                       "'depth', 'camera-height', 'scale' or 'none'")
+    camera_height: float | None = option(
+        None, "prior: height of the cameras above the floor, metres (used when there is no depth)")
+    scale: float | None = option(None, "metres per reconstruction unit, stated by the user")
+    num_threads: int = option(-1, "threads of extraction, matching and mapping (-1: all cores)")
+    seed: int = option(0, "random seed of COLMAP's RANSAC and mapper")
 
     def __post_init__(self) -> None:
         if self.matcher not in MATCHERS:

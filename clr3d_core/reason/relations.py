@@ -35,12 +35,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
 from ..errors import InputError
+from ..options import option
 from .sceneview import Instance
 
 
@@ -86,25 +87,21 @@ def relation_spec(name: str) -> RelationSpec:
                          f"{', '.join(RELATIONS)}") from None
 
 
-def _h(text: str, default: float):
-    return field(default=default, metadata={"help": text})
-
-
 @dataclass(frozen=True)
 class GeometricConfig:
     """Thresholds of the geometric relation definitions (metres)."""
 
-    inside_tolerance_m: float = _h("How far x's box may stick out of a's box and still be "
-                                   "inside it.", 0.03)
-    contact_tolerance_m: float = _h("Largest vertical gap (or overlap) between x's bottom and "
-                                    "a's top for x to rest on a (on_top_of), and how far x's "
-                                    "bottom may dip below a's top for above.", 0.05)
-    close_m: float = _h("Box-to-box distance at or below which x is close to a.", 1.0)
-    far_m: float = _h("Box-to-box distance at or above which x is far from a.", 3.0)
-    large_m: float = _h("Size (cube root of box volume) at or above which x is large.", 0.8)
-    small_m: float = _h("Size (cube root of box volume) at or below which x is small.", 0.3)
-    between_width_m: float = _h("Largest distance of x's centre from the segment joining the "
-                                "two anchors' centres (seen from above) for between.", 0.5)
+    inside_tolerance_m: float = option(
+        0.03, "How far x's box may stick out of a's box and still be inside it.")
+    contact_tolerance_m: float = option(
+        0.05, "Largest vertical gap (or overlap) between x's bottom and a's top for x to rest on a "
+              "(on_top_of), and how far x's bottom may dip below a's top for above.")
+    close_m: float = option(1.0, "Box-to-box distance at or below which x is close to a.")
+    far_m: float = option(3.0, "Box-to-box distance at or above which x is far from a.")
+    large_m: float = option(0.8, "Size (cube root of box volume) at or above which x is large.")
+    small_m: float = option(0.3, "Size (cube root of box volume) at or below which x is small.")
+    between_width_m: float = option(0.5, "Largest distance of x's centre from the segment joining "
+                                         "the two anchors' centres (seen from above) for between.")
 
 
 def box_distance(x: Instance, a: Instance) -> float:
