@@ -4,7 +4,10 @@ Both use the same training frames; both are scored on the same held-out frames (
 ``--holdout``-th) and on the frames of held-out capture points: mean PSNR (the TSDF mesh is
 ray-cast with its vertex colours), median depth error, and the Chamfer distance of each mesh
 (the field's marching-cubes iso-surface, the TSDF's zero crossing) to the ground-truth mesh of
-``scene.json``. Nothing is written into the scene folder; ``--out FILE`` saves the figures.
+``scene.json``. A depth-guided field's mesh keeps only the surfaces near training depth pixels
+(:func:`~clr3d_core.field.seen.seen_surface_mask`), as the TSDF mesh keeps only integrated
+voxels; an RGB-only field's mesh is scored whole. Nothing is written into the scene folder;
+``--out FILE`` saves the figures.
 """
 
 from __future__ import annotations
@@ -77,7 +80,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from ..cli.cmd_fit import peak_rss_mb, prepare, result_figures
     from ..cli.command import ProgressBar
     from ..errors import OutputExistsError, SceneError
-    from ..field import extract_mesh, fit
+    from ..field import extract_mesh, fit, seen_surface_mask
     from ..storage import write_json
     from .surface_metrics import mesh_chamfer
 
@@ -88,8 +91,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         res = fit(data, cfg, split, progress=bar, rgb_only=args.rgb_only, device=args.device)
     field_fig = result_figures(res)
     gt = _gt_mesh(scene)
+    seen = None
+    if res.mode == "depth-guided":  # keep only surfaces the training depth saw (as TSDF does)
+        seen = seen_surface_mask(res.field.geometry, data.subset(split.train))
+    field_fig["mesh_seen_only"] = seen is not None
     try:
-        field_mesh = extract_mesh(res.field)
+        field_mesh = extract_mesh(res.field, seen=seen)
     except SceneError as exc:  # no iso-surface yet (a short RGB-only fit): no Chamfer figure
         log.warning("no field mesh for the Chamfer distance: %s", exc)
         field_mesh = None
