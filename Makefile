@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 DEMO_OUT ?= demo-output
 
-.PHONY: setup demo test
+.PHONY: setup demo test wheel bundle
 setup: $(VENV)/.clr3d-installed
 
 $(VENV)/.clr3d-installed: pyproject.toml packaging/setup-env.sh
@@ -14,3 +14,9 @@ demo: setup
 
 test: setup
 	QT_QPA_PLATFORM=offscreen $(PY) -m pytest -q tests
+
+wheel: setup
+	bash packaging/check-wheel.sh
+
+bundle: setup
+	bash packaging/build-bundle.sh

@@ -26,8 +26,8 @@ if ! "$PY" -c 'import torch' 2>/dev/null; then
     echo "setup: installing $TORCH_SPEC (CPU build)" >&2
     "$PY" -m pip install -q "$TORCH_SPEC"
 fi
-echo "setup: installing clr3d with extras gui,text,test" >&2
-"$PY" -m pip install -q -e '.[gui,text,test]'
+echo "setup: installing clr3d with extras gui,text,test,ray" >&2
+"$PY" -m pip install -q -e '.[gui,text,test,ray]'
 "$PY" -c 'import open3d, pycolmap, torch; import clr3d_core' >/dev/null
 touch "$VENV/.clr3d-installed"
 echo "setup: done ($VENV)" >&2

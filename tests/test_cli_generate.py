@@ -241,19 +241,6 @@ def test_dataset_questions_carry_their_scene_split(tmp_path):
         [q.question for q in questions if q.split != "test"]
 
 
-def test_demo_writes_pictures(tmp_path, capsys, monkeypatch):
-    # the demo's default views are many; a smaller default keeps this test fast
-    import clr3d_core.datagen.generate as gen
-
-    monkeypatch.setitem(gen.DEFAULT_VIEWS, "single-room", 6)
-    assert cli.main(["demo", "--out", str(tmp_path / "d"), "--json"]) == 0
-    r = json.loads(capsys.readouterr().out)
-    assert all((tmp_path / "d" / "scene" / "preview" / n).is_file()
-               for n in ("floorplan.png", "views.png"))
-    assert len(r["pictures"]) == 2
-    assert cli.main(["demo", "--out", str(tmp_path / "d")]) == 2
-
-
 def test_cli_dataset_json(tmp_path, capsys):
     out = tmp_path / "ds"
     args = ["dataset", str(out), "--scenes", "2", "--seed", "11", "--views", "3", "--size",

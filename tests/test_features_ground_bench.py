@@ -23,7 +23,8 @@ def test_bench_ground_reports_the_figures(tmp_path, monkeypatch, capsys):
     assert main(["bench", "ground", str(data), "--features", "semantic", "--iterations", "2",
                  "--json"]) == 0
     r = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    for key in ("miou_2d", "miou_3d", "synonym_top1", "ms_per_concept", "per_category_3d"):
+    for key in ("miou_2d", "miou_3d", "synonym_top1", "synonym_top1_swap", "ms_per_concept",
+                "per_category_3d"):
         assert key in r
     assert r["scenes"] == 1 and r["synonym_pairs"] >= 1
     # ground-truth features: walls, floor and ceiling are found in 3D almost perfectly

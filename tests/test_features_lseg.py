@@ -14,12 +14,13 @@ from clr3d_core.features.labelled_frames import (IGNORE, dataset_frames, dataset
                                                  vocabulary_of)
 from clr3d_core.features.lseg import (PixelEncoder, PixelEncoderConfig, load_pixel_encoder,
                                       shipped_weights_path)
-from clr3d_core.features.lseg_train import (TrainConfig, augmented_batch, lseg_loss,
-                                            train_pixel_encoder)
+from clr3d_core.features.lseg_train import (TrainConfig, augmented_batch, frames_by_label,
+                                            lseg_loss, pixel_loss, train_pixel_encoder)
 
 from features_text_model import HashTextEncoder, shared_text_encoder
 
-TINY = PixelEncoderConfig(widths=(8, 8, 16, 16, 16), decoder_width=16)
+TINY = PixelEncoderConfig(widths=(8, 8, 16, 16, 16), decoder_width=16, blocks=(0, 1, 1, 2, 1),
+                          dilations=(1, 1, 1, 2, 1))
 
 
 @pytest.fixture(scope="module")
@@ -63,6 +64,49 @@ def test_lseg_loss_prefers_the_right_text():
     assert float(good) < 0.1 < float(bad) and acc_good == 1.0 and acc_bad == 0.0
 
 
+def test_logits_equal_the_dot_product_of_the_embeddings():
+    import torch
+
+    torch.manual_seed(0)
+    enc = PixelEncoder(TINY)
+    with torch.no_grad():          # a head bias far from 0, so the |e|^2 terms all matter
+        enc.module.head.bias.normal_(0.0, 0.5)
+    enc.module.eval()
+    x = torch.rand(2, 3, 40, 28)
+    text = torch.nn.functional.normalize(torch.randn(5, 384), dim=1)
+    with torch.no_grad():
+        direct = torch.einsum("bdhw,kd->bkhw", enc.forward(x), text) / 0.07
+        folded = enc.module.logits(x, text, 0.07)
+    torch.testing.assert_close(folded, direct, atol=1e-3, rtol=1e-4)
+    labels = torch.randint(0, 5, (2, 40, 28))
+    a, _ = pixel_loss(folded, labels)
+    b, _ = lseg_loss(enc.forward(x).detach(), text, labels, 0.07)
+    assert abs(float(a) - float(b)) < 1e-3
+
+
+def test_label_centred_crops_hold_their_label():
+    from clr3d_core.features.labelled_frames import LabelledFrame
+
+    rng = np.random.default_rng(3)
+    frames, targets = [], []
+    for i in range(4):
+        inst = np.ones((40, 40), np.int32)                # label 0 ("wall") everywhere
+        if i == 2:
+            inst[30:32, 5:7] = 2                           # a 2x2 "cup" in one frame only
+        frames.append(LabelledFrame("s", str(i), rng.integers(0, 256, (40, 40, 3), np.uint8),
+                                    inst, {1: "wall", 2: "cup"}))
+        targets.append(frames[-1].label_index(("wall", "cup")))
+    holders = frames_by_label(targets, 2)
+    assert holders[0].tolist() == [0, 1, 2, 3] and holders[1].tolist() == [2]
+    _, y = augmented_batch(frames, targets, rng, 200, 16, object_crops=1.0, holders=holders)
+    with_cup = (y == 1).flatten(1).any(1).float().mean()
+    assert float(with_cup) > 0.4                           # half of the drawn labels are "cup"
+    _, y = augmented_batch(frames, targets, rng, 200, 16, object_crops=0.0)
+    assert float((y == 1).flatten(1).any(1).float().mean()) < 0.4
+    with pytest.raises(InputError, match="object_crops"):
+        TrainConfig(object_crops=1.5)
+
+
 def test_augmented_batch_keeps_labels_aligned(tiny_dataset):
     frames = dataset_frames([tiny_dataset], ("train",))
     vocab = vocabulary_of(frames)
@@ -77,7 +121,8 @@ def test_augmented_batch_keeps_labels_aligned(tiny_dataset):
 def test_two_step_training_and_weights_round_trip(tiny_dataset, tmp_path):
     import torch
 
-    cfg = TrainConfig(iterations=2, batch_size=2, crop=32, warmup=1, model=TINY, eval_every=2)
+    cfg = TrainConfig(iterations=2, batch_size=2, crop=32, warmup=1, model=TINY, eval_every=2,
+                      object_crops=0.5)
     result = train_pixel_encoder([tiny_dataset], cfg, text_encoder=HashTextEncoder())
     assert result.figures["iterations"] == 2 and result.figures["train_scenes"] == 2
     assert np.isfinite(result.figures["final_loss"])
@@ -90,6 +135,8 @@ def test_two_step_training_and_weights_round_trip(tiny_dataset, tmp_path):
     assert all(isinstance(v, torch.Tensor) for v in state.values())
     meta = json.loads(path.with_suffix(".json").read_text())
     assert meta["config"]["widths"] == list(TINY.widths)
+    assert meta["config"]["blocks"] == [0, 1, 1, 2, 1]
+    assert meta["config"]["dilations"] == [1, 1, 1, 2, 1]
     assert meta["vocabulary"] == list(result.encoder.vocabulary)
     again = load_pixel_encoder(path)
     img = np.random.default_rng(1).integers(0, 256, (48, 48, 3), dtype=np.uint8)
@@ -108,6 +155,12 @@ def test_bad_weights_are_refused(tmp_path):
                                                     "version": 1, "config": {}}))
     with pytest.raises(InputError, match="unreadable"):
         load_pixel_encoder(bad)
+    bad.with_suffix(".json").write_text(json.dumps({"format": "clr3d-pixel-encoder",
+                                                    "version": 99, "config": {}}))
+    with pytest.raises(InputError, match="version-1"):
+        load_pixel_encoder(bad)
+    with pytest.raises(InputError, match="blocks"):
+        PixelEncoderConfig(blocks=(0, 1, 1))
 
 
 def test_dataset_split_refuses_escaping_ids(tmp_path):
@@ -135,9 +188,10 @@ def test_shipped_weights_segment_a_new_scene(tmp_path):
     assert scores.miou > MIN_MIOU
 
 
-# Margins below what the shipped weights scored on this scene (mIoU 0.333, pixel accuracy 0.868).
-MIN_PIXEL_ACCURACY = 0.7
-MIN_MIOU = 0.2
+# Margins below what the shipped weights score on this scene (mIoU 0.482, pixel accuracy 0.880;
+# the previous weights scored 0.333 / 0.868, randomly initialised ones 0.0 / 0.0).
+MIN_PIXEL_ACCURACY = 0.8
+MIN_MIOU = 0.4
 
 
 def test_cli_trains_scores_and_refuses_to_overwrite(tiny_dataset, tmp_path, monkeypatch, capsys):
@@ -153,6 +207,8 @@ def test_cli_trains_scores_and_refuses_to_overwrite(tiny_dataset, tmp_path, monk
     assert result["iterations"] == 1 and out.is_file() and result["size_mb"] < 30
     assert main(args) == 2                       # exists: refused without --force
     assert "already exists" in capsys.readouterr().err
+    assert main(args[:-3] + ["--out", str(tmp_path / "other.pt"), "--widths", "8,x"]) == 2
+    assert "--widths" in capsys.readouterr().err
     assert main(["train", "score", str(tiny_dataset), "--weights", str(out), "--every", "2",
                  "--json"]) == 0
     scores = json.loads(capsys.readouterr().out)

@@ -91,6 +91,22 @@ def test_balance_answers_flattens_a_skewed_template():
     assert after["entropy"] > before["entropy"]
 
 
+def test_balance_answers_caps_a_question_text_with_one_dominant_answer():
+    base = generate_questions(three_rooms(), 0, QuestionConfig(templates=("exist",),
+                                                              per_template=1))[0]
+    always_no = [Question("Is the cup large?", base.program, "no", 0, "is_large", f"s{i}")
+                 for i in range(8)]
+    mixed = [Question("Is the bed large?", base.program, a, 0, "is_large", f"s{i}")
+             for i, a in enumerate(["yes"] * 6 + ["no"] * 2)]
+    once = [Question("Is the sofa large?", base.program, "yes", 0, "is_large", "s0")]
+    kept = balance_answers(always_no + mixed + once, 0, max_ratio=1.0)
+    texts = [q.question for q in kept]
+    assert texts.count("Is the cup large?") == 0   # recurs with one answer only: dropped
+    bed = [q.answer for q in kept if q.question == "Is the bed large?"]
+    assert bed.count("yes") == bed.count("no") == 2
+    assert texts.count("Is the sofa large?") == 1
+
+
 def test_entropy_figures():
     p = generate_questions(three_rooms(), 0, QuestionConfig(templates=("exist",)))[0].program
     qs = [Question(str(i), p, a, 0, "t", "s") for i, a in enumerate("yes yes no no".split())]

@@ -1,124 +1,48 @@
-"""``clr3d train pixel-encoder DATASET [DATASET ...]``: train the ``lseg`` pixel encoder;
-``clr3d train score DATASET [DATASET ...]``: score weights (2D mIoU, pixel accuracy, synonyms)
-on a held-out split."""
+"""``clr3d train WHAT ...``: train the models CLR3D ships (each ``WHAT`` lives in a module
+``clr3d_core/cli/train_<name>.py`` listed in :data:`TRAINER_MODULES`, which defines
+``add_parsers(sub)`` (each sub-parser sets ``_train(args) -> dict``, a dict whose ``"what"`` is
+the sub-command's name) and ``DESCRIBERS`` (sub-command name -> ``describe(dict) -> str``).
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 from typing import Any
 
-from .command import Command, ProgressBar, add_json_flag
+from .command import Command
+
+# Modules holding the ``train`` sub-commands, in the order ``clr3d train --help`` lists them.
+TRAINER_MODULES = (
+    "train_pixel_encoder",
+    "train_parser",
+    "train_qa_baseline",
+    "train_relations",
+)
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="what", metavar="WHAT", title="what to train", required=True)
-    q = sub.add_parser("pixel-encoder",
-                       help="the 'lseg' pixel encoder, against MiniLM text embeddings of labels",
-                       description="Train the 'lseg' pixel encoder on generated datasets with "
-                                   "LSeg's per-pixel softmax over label text embeddings; score it "
-                                   "on the held-out split.")
-    q.add_argument("datasets", nargs="+", metavar="DATASET",
-                   help="dataset folders written by 'clr3d dataset'")
-    q.add_argument("--out", default="lseg_pixel_encoder.pt",
-                   help="weights file (.pt); its config goes to the .json beside it "
-                        "(default: %(default)s)")
-    q.add_argument("--iterations", type=int, default=1500, help="optimiser steps")
-    q.add_argument("--batch-size", type=int, default=8, help="crops per step")
-    q.add_argument("--crop", type=int, default=112, help="side of a training crop in pixels")
-    q.add_argument("--lr", type=float, default=3e-3, help="peak learning rate")
-    q.add_argument("--seed", type=int, default=0, help="seed")
-    q.add_argument("--max-minutes", type=float, default=0.0,
-                   help="stop early after this many minutes (0: no limit)")
-    q.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: default)")
-    q.add_argument("--eval-split", default="test",
-                   help="held-out split scored after training ('' to skip)")
-    q.add_argument("--eval-every", type=int, default=4,
-                   help="score every n-th frame of the held-out scenes")
-    q.add_argument("--init", default="", metavar="WEIGHTS",
-                   help="continue training from these .pt weights")
-    q.add_argument("--force", action="store_true", help="replace existing weights")
-    add_json_flag(q)  # the flag main adds to 'train' itself is not seen after WHAT
-    q.set_defaults(_train=_run_pixel_encoder)
-
-    s = sub.add_parser("score", help="2D mIoU, pixel accuracy and synonym top-1 of pixel-encoder "
-                                     "weights on a dataset split",
-                       description="Score pixel-encoder weights on generated datasets: 2D mIoU, "
-                                   "pixel accuracy, per-category IoU and a synonym test.")
-    s.add_argument("datasets", nargs="+", metavar="DATASET",
-                   help="dataset folders written by 'clr3d dataset'")
-    s.add_argument("--weights", default=None,
-                   help="the .pt weights (default: the shipped "
-                        "assets/models/lseg_pixel_encoder.pt)")
-    s.add_argument("--split", default="test", help="split to score (default: %(default)s)")
-    s.add_argument("--every", type=int, default=1, help="score every n-th frame")
-    add_json_flag(s)
-    s.set_defaults(_train=_run_score)
+    for name in TRAINER_MODULES:
+        importlib.import_module(f"{__package__}.{name}").add_parsers(sub)
 
 
 def _run(args: argparse.Namespace) -> dict[str, Any]:
     return args._train(args)
 
 
-def _run_score(args: argparse.Namespace) -> dict[str, Any]:
-    from ..features.lseg_train import score_pixel_encoder
-
-    if args.every < 1:
-        from ..errors import InputError
-
-        raise InputError(f"--every must be at least 1, got {args.every}")
-    return {"what": "score", **score_pixel_encoder(args.datasets, args.weights, args.split,
-                                                    args.every)}
-
-
-def _run_pixel_encoder(args: argparse.Namespace) -> dict[str, Any]:
-    from pathlib import Path
-
-    from ..errors import InputError, OutputExistsError
-    from ..features.lseg_train import TrainConfig, train_pixel_encoder
-
-    out = Path(args.out)
-    if out.suffix != ".pt":
-        raise InputError("--out must name a .pt file", out)
-    for p in (out, out.with_suffix(".json")):
-        if p.exists() and not args.force:
-            raise OutputExistsError("already exists (use --force to replace it)", p)
-    cfg = TrainConfig(iterations=args.iterations, batch_size=args.batch_size, crop=args.crop,
-                      lr=args.lr, seed=args.seed, max_minutes=args.max_minutes,
-                      threads=args.threads, eval_split=args.eval_split,
-                      eval_every=args.eval_every, init_weights=args.init)
-    with ProgressBar("training") as bar:
-        result = train_pixel_encoder(args.datasets, cfg, progress=bar)
-    weights, meta = result.encoder.save(out, overwrite=args.force)
-    return {"what": "pixel-encoder", "weights": str(weights), "config": str(meta),
-            "size_mb": round(weights.stat().st_size / 1e6, 2), **result.figures}
-
-
 def _describe(r: dict[str, Any]) -> str:
-    if r.get("what") == "score":
-        per = ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["per_category"].items(),
-                                                         key=lambda kv: -kv[1]))
-        wrong = [f"{x['synonym']}->{x['best']}" for x in r["synonyms"] if not x["top1"]]
-        return (f"{r['split']} split, {r['frames']} frames: mIoU {r['miou']:.3f}, pixel accuracy "
-                f"{r['pixel_accuracy']:.3f}\nsynonym top-1 {r['synonym_top1']:.2f} over "
-                f"{r['synonym_pairs']} pairs (label itself top-1: {r['label_top1']:.2f}; synonym "
-                f"top-1 where it is: {r['synonym_top1_where_label_top1']:.2f})"
-                + (f" (missed: {', '.join(wrong)})" if wrong else "")
-                + f"\nper category: {per}")
-    lines = [f"trained {r['iterations']} steps on {r['train_frames']} frames of "
-             f"{r['train_scenes']} scenes in {r['train_seconds']:.0f} s "
-             f"(final loss {r['final_loss']:.3f})"]
-    ev = r.get("eval")
-    if ev:
-        lines.append(f"held-out {ev['split']}: mIoU {ev['miou']:.3f}, pixel accuracy "
-                     f"{ev['pixel_accuracy']:.3f} on {ev['frames']} frames")
-    lines.append(f"  -> {r['weights']} ({r['size_mb']} MB) + {r['config']}")
-    return "\n".join(lines)
+    for name in TRAINER_MODULES:
+        describe = importlib.import_module(f"{__package__}.{name}").DESCRIBERS.get(r.get("what"))
+        if describe is not None:
+            return describe(r)
+    return str(r)
 
 
 COMMAND = Command(
     name="train",
-    help="train the 'lseg' pixel encoder on generated data (pixel-encoder) or score its "
-         "weights (score)",
+    help="train the models CLR3D ships: the 'lseg' pixel encoder (pixel-encoder), its scores "
+         "(score), and the others listed by 'clr3d train --help'",
     add_arguments=_add_arguments,
     run=_run,
     describe=_describe,

@@ -68,3 +68,20 @@ def add_json_flag(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object with the results on stdout "
                              "(progress and logs go to stderr)")
+
+
+def weights_out(args: argparse.Namespace):
+    """``args.out`` as the weights path of a trainer: it must name a ``.pt`` file, and neither
+    it nor the ``.json`` beside it may exist unless ``args.force`` (InputError /
+    OutputExistsError naming the file)."""
+    from pathlib import Path
+
+    from ..errors import InputError, OutputExistsError
+
+    out = Path(args.out)
+    if out.suffix != ".pt":
+        raise InputError("--out must name a .pt file", out)
+    for p in (out, out.with_suffix(".json")):
+        if p.exists() and not args.force:
+            raise OutputExistsError("already exists (use --force to replace it)", p)
+    return out

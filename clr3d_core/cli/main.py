@@ -28,6 +28,12 @@ COMMAND_MODULES = (
     "segment",
     "train",
     "ground",
+    "prepare",
+    "ask",
+    "eval",
+    "batch",
+    "render",
+    "export",
 )
 
 log = logging.getLogger("clr3d")

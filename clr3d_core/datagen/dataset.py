@@ -21,9 +21,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 
@@ -108,6 +110,40 @@ def _frame_count(scene: Path) -> int:
         return 0
 
 
+SPLITS_JSON = "splits.json"
+
+
+def dataset_scene_dirs(dataset: str | Path, splits: Sequence[str]) -> list[Path]:
+    """Scene folders of ``splits`` of a dataset (in the order of ``splits.json``).
+
+    Scene ids are joined to ``DATASET/scenes`` lexically (a scene folder may be a symbolic link
+    to a scene elsewhere). Raises InputError naming ``splits.json`` if it is missing or
+    malformed, a split is unknown, or a scene id would leave ``DATASET/scenes``.
+    """
+    root = Path(dataset)
+    path = root / SPLITS_JSON
+    if not path.is_file():
+        raise InputError("not a dataset folder: no splits.json (make one with 'clr3d dataset')",
+                         root)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"unreadable splits file ({exc})", path) from exc
+    if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
+        raise InputError("splits.json must map split names to lists of scene ids", path)
+    scenes_root = Path(os.path.normpath(root.absolute() / "scenes"))
+    out = []
+    for split in splits:
+        if split not in data:
+            raise InputError(f"no split {split!r}; the file has {sorted(data)}", path)
+        for sid in data[split]:
+            scene = Path(os.path.normpath(scenes_root / str(sid)))
+            if scene.parent != scenes_root:
+                raise InputError(f"scene id {sid!r} leaves the dataset's scenes folder", path)
+            out.append(scene)
+    return out
+
+
 def _merge_questions(out: Path, scene_ids: list[str], splits: dict[str, list[str]],
                      seed: int) -> int:
     """Write the dataset's questions.json and questions_unseen.json; returns the count."""
@@ -164,7 +200,7 @@ def generate_dataset(cfg: DatasetConfig, out: str | Path, progress: Progress | N
         ids.append(scene_id)
     report(progress, cfg.scenes, cfg.scenes)
     splits = split_scenes(ids, cfg.scene.seed)
-    storage.write_json(out / "splits.json", splits)
+    storage.write_json(out / SPLITS_JSON, splits)
     n_questions = _merge_questions(out, ids, splits, cfg.scene.seed) if cfg.scene.questions else 0
     return DatasetResult(path=out, scene_ids=tuple(ids), generated=generated, skipped=skipped,
                          frames=frames, splits=splits, seconds=time.perf_counter() - t0,

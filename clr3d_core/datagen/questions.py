@@ -228,24 +228,45 @@ def log_answer_entropy(questions: list[Question], level: int = logging.INFO) -> 
 
 def balance_answers(questions: list[Question], rng: np.random.Generator | int,
                     max_ratio: float = 1.5) -> list[Question]:
-    """Flatten each template's answer distribution over a dataset by rejection.
+    """Flatten the answer distributions over a dataset by rejection, in two passes.
 
-    Each answer of a template keeps at most ``max_ratio`` times the median count of that
-    template's answers (a random subset; order of the rest is kept).
+    1. Per question text (a template with its concept words, e.g. "Is the trash can large?"):
+       each answer keeps at most as many occurrences as the text's second most frequent answer
+       has, and a text that recurs with one answer only is dropped (a text seen once is kept),
+       so that no question can be answered from its words alone.
+    2. Per template: each answer keeps at most ``max_ratio`` times the median count of that
+       template's answers.
+
+    Kept questions are a random subset; their order is kept.
     """
     rng = np.random.default_rng(rng)
-    groups: dict[tuple[str, str], list[int]] = defaultdict(list)
+    keep = _flatten(questions, lambda q: q.question, rng, 1.0, second=True)
+    kept = [q for i, q in enumerate(questions) if i in keep]
+    keep = _flatten(kept, lambda q: q.template, rng, max_ratio, second=False)
+    return [q for i, q in enumerate(kept) if i in keep]
+
+
+def _flatten(questions: list[Question], key, rng: np.random.Generator, max_ratio: float,
+             second: bool) -> set[int]:
+    """Indices kept when each (key, answer) group is capped (see :func:`balance_answers`):
+    at ``max_ratio`` x the second largest group of the key (``second``) or x the median."""
+    groups: dict[object, dict[str, list[int]]] = defaultdict(lambda: defaultdict(list))
     for i, q in enumerate(questions):
-        groups[(q.template, q.answer)].append(i)
+        groups[key(q)][q.answer].append(i)
     keep: set[int] = set()
-    for tid in sorted({q.template for q in questions}):
-        sizes = [len(v) for (t, _), v in groups.items() if t == tid]
-        cap = max(1, int(math.ceil(max_ratio * float(np.median(sizes)))))
-        for (t, _), idx in groups.items():
-            if t == tid:
-                keep.update(idx if len(idx) <= cap else
-                            rng.choice(idx, cap, replace=False).tolist())
-    return [q for i, q in enumerate(questions) if i in keep]
+    for k in sorted(groups, key=str):
+        by_answer = groups[k]
+        sizes = sorted((len(v) for v in by_answer.values()), reverse=True)
+        if second:
+            # a text that recurs with a single answer is dropped; one seen once is kept
+            cap = int(math.ceil(max_ratio * sizes[1])) if len(sizes) > 1 else \
+                (1 if sizes[0] == 1 else 0)
+        else:
+            cap = max(1, int(math.ceil(max_ratio * float(np.median(sizes)))))
+        for answer in sorted(by_answer):
+            idx = by_answer[answer]
+            keep.update(idx if len(idx) <= cap else rng.choice(idx, cap, replace=False).tolist())
+    return keep
 
 
 def split_by_scene(questions: list[Question], seed: int,

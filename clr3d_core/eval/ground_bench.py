@@ -14,8 +14,12 @@ Figures (JSON keys):
   ground-truth surface (the ground-truth mesh voxelised at the field's voxel size) takes the label
   of the nearest ground-truth voxel; its prediction is its argmax label. ``per_category_3d``.
 * ``synonym_top1``: for each (label, synonym) pair of :data:`clr3d_core.features.synonyms.SYNONYMS`
-  whose label a scene holds, whether the mean feature of that label's voxels scores highest
-  against the synonym once it replaces the label in the vocabulary; fraction over all pairs.
+  whose label a scene holds, the synonym is grounded as a typed concept (FILTER(synonym), the
+  label itself stays in the vocabulary) and the pair counts as right when the most common
+  ground-truth category of the selected voxels is the label; fraction over all pairs.
+* ``synonym_top1_swap``: LSeg's harder feature-space test: whether the mean feature of the
+  label's voxels scores highest against the synonym once the synonym *replaces* the label in the
+  vocabulary (the label's text no longer helps).
 * ``ms_per_concept``: median time of grounding one typed concept (the synonyms: text embedding
   plus scoring every voxel) on a prepared scene.
 """
@@ -108,11 +112,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             if np.linalg.norm(m) > 0:
                 pooled[vocab[i]] = m / np.linalg.norm(m)
         syn = synonym_top1(pooled, vocab, ext.text_embeddings)
-        syn_results += [{**r, "scene": path.name} for r in syn["results"]]
         for r in syn["results"]:
             t0 = time.perf_counter()
-            g.ground(r["synonym"])
+            grounded = g.ground(r["synonym"])
             times.append((time.perf_counter() - t0) * 1000.0)
+            found = truth[grounded.selected & (truth != IGNORE)]
+            best = vocab[int(np.bincount(found, minlength=k).argmax())] if len(found) else ""
+            syn_results.append({**r, "scene": path.name, "swap_top1": r["top1"],
+                                "top1": best == r["label"], "grounded": best or "nothing"})
         log.info("%s: %d voxels, %d synonym pairs", path.name, len(sf.grid.rows), syn["pairs"])
     s2 = scores_from_confusion(conf2, vocab)
     s3 = scores_from_confusion(conf3, vocab)
@@ -122,8 +129,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "miou_3d": s3.miou, "voxel_accuracy_3d": s3.pixel_accuracy,
             "per_category_3d": s3.per_category,
             "synonym_top1": right / len(syn_results) if syn_results else 0.0,
+            "synonym_top1_swap": (sum(r["swap_top1"] for r in syn_results) / len(syn_results)
+                                  if syn_results else 0.0),
             "synonym_pairs": len(syn_results),
-            "synonym_misses": [f"{r['synonym']}->{r['best']}" for r in syn_results
+            "synonym_misses": [f"{r['synonym']}->{r['grounded']}" for r in syn_results
                                if not r["top1"]],
             "ms_per_concept": float(np.median(times)) if times else None,
             "seconds": round(time.perf_counter() - t_start, 1)}
@@ -137,7 +146,8 @@ def describe(r: dict[str, Any]) -> str:
             f"({r['seconds']:.0f} s)\n"
             f"  2D mIoU {r['miou_2d']:.3f} (pixel accuracy {r['pixel_accuracy_2d']:.3f})\n"
             f"  3D mIoU {r['miou_3d']:.3f} (voxel accuracy {r['voxel_accuracy_3d']:.3f})\n"
-            f"  synonym top-1 {r['synonym_top1']:.2f} over {r['synonym_pairs']} pairs\n"
+            f"  synonym top-1 {r['synonym_top1']:.2f} over {r['synonym_pairs']} pairs "
+            f"(label swapped out of the vocabulary: {r['synonym_top1_swap']:.2f})\n"
             f"  {'n/a' if ms is None else f'{ms:.1f}'} ms per typed concept (median)\n"
             f"  3D IoU per category: {per}")
 

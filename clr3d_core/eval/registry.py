@@ -20,6 +20,7 @@ BENCHMARK_MODULES = (
     "clr3d_core.eval.poses_bench",
     "clr3d_core.eval.segment_bench",
     "clr3d_core.eval.ground_bench",
+    "clr3d_core.render.bench",
 )
 
 

@@ -26,9 +26,7 @@ Figures (JSON keys):
 from __future__ import annotations
 
 import argparse
-import json
 import logging
-import os
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -81,28 +79,17 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _dataset_scenes(root: Path, split: str) -> tuple[list[Path], list[Path]]:
     """(scenes of ``split``, training scenes) of a dataset folder."""
+    from ..datagen.dataset import dataset_scene_dirs
     from ..errors import InputError
 
-    path = root / "splits.json"
+    scenes = dataset_scene_dirs(root, (split,))
+    if not scenes:
+        raise InputError(f"split {split!r} has no scene", root / "splits.json")
     try:
-        splits = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"not a dataset folder: cannot read splits.json ({exc})", path) from exc
-    if not isinstance(splits, dict) or not all(isinstance(v, list) for v in splits.values()):
-        raise InputError("splits.json must map split names to lists of scene ids", path)
-
-    def folders(ids):
-        out = []
-        for sid in ids:
-            p = Path(os.path.normpath(root.absolute() / "scenes" / str(sid)))
-            if not p.is_relative_to(root.absolute() / "scenes"):
-                raise InputError(f"scene id {sid!r} leaves the dataset folder", path)
-            out.append(p)
-        return out
-
-    if not splits.get(split):
-        raise InputError(f"split {split!r} has no scene", path)
-    return folders(splits[split]), folders(splits.get("train", []))
+        train = dataset_scene_dirs(root, ("train",))
+    except InputError:
+        train = []
+    return scenes, train
 
 
 def learn_prior(train_scenes: list[Path], n: int, voxel: float):

@@ -122,6 +122,21 @@ def get_extractor(name: str = DEFAULT_EXTRACTOR, **options: Any) -> PixelFeature
         raise InputError(f"bad options for the {name!r} extractor: {exc}") from exc
 
 
+def extractor_key(name: str) -> dict:
+    """What identifies the features extractor ``name`` gives, for cache keys: the size and
+    modification time of the shipped weights for ``lseg`` (so caches of pixel features are
+    rebuilt when the weights change), nothing for the extractors without weights."""
+    if name != "lseg":
+        return {}
+    from .lseg import shipped_weights_path
+
+    path = shipped_weights_path()
+    if not path.is_file():
+        return {"weights": None}
+    st = path.stat()
+    return {"weights_size": st.st_size, "weights_mtime_ns": st.st_mtime_ns}
+
+
 # ---------------------------------------------------------------------------------------------
 # shared argument checks
 

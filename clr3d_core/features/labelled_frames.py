@@ -10,7 +10,6 @@ instance id in ``semantic.json``; instance id 0 (nothing) and ids without a labe
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -18,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, SceneError
+from ..datagen.dataset import dataset_scene_dirs
+from ..errors import SceneError
 
 log = logging.getLogger(__name__)
 
@@ -52,36 +52,6 @@ class LabelledFrame:
             if 0 < iid <= top and label in where:
                 lut[iid] = where[label]
         return lut[np.clip(self.instances, 0, top)]
-
-
-def dataset_scene_dirs(dataset: str | Path, splits: Sequence[str]) -> list[Path]:
-    """Scene folders of ``splits`` of a dataset, from its ``splits.json``.
-
-    Raises InputError naming ``splits.json`` if it is missing or malformed, a split is unknown, or
-    a scene id would leave ``DATASET/scenes``.
-    """
-    root = Path(dataset)
-    path = root / "splits.json"
-    if not path.is_file():
-        raise InputError("not a dataset folder: no splits.json (make one with 'clr3d dataset')",
-                         root)
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"unreadable splits file ({exc})", path) from exc
-    if not isinstance(data, dict):
-        raise InputError("splits.json must hold an object of split -> scene ids", path)
-    scenes_root = (root / "scenes").resolve()
-    out = []
-    for split in splits:
-        if split not in data:
-            raise InputError(f"no split {split!r}; the file has {sorted(data)}", path)
-        for sid in data[split]:
-            scene = (scenes_root / str(sid)).resolve()
-            if scene.parent != scenes_root:
-                raise InputError(f"scene id {sid!r} leaves the dataset's scenes folder", path)
-            out.append(scene)
-    return out
 
 
 def scene_frames(scene_dir: str | Path, every: int = 1) -> list[LabelledFrame]:

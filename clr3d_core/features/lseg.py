@@ -2,10 +2,13 @@
 in the MiniLM text space (after LSeg, Li et al. 2022, with MiniLM in place of CLIP's text tower).
 
 Architecture (:class:`PixelEncoder`): a five-stage convolutional encoder (strides 2, 4, 8, 16,
-32; each stage a strided 3x3 conv and, after the stem, a residual 3x3 block; BatchNorm + ReLU),
-a global-context branch (image-wide average pooled features added back at stride 32), and a
+32; each stage a strided 3x3 conv and ``blocks[i]`` residual 3x3 blocks, by default one after the
+stem and none in it, every second block dilated by ``dilations[i]``; BatchNorm + ReLU), a
+global-context branch (image-wide average pooled features added back at stride 32), and a
 feature-pyramid decoder that upsamples back to stride 4 adding 1x1 lateral projections of the
 encoder stages (a 3x3 conv after each merge). A 1x1 head maps to D = 384 channels.
+``Net.logits`` gives the per-pixel scores against K text embeddings without the D-channel map
+(what training uses; the same numbers as ``forward`` then a dot product).
 Input: (B, 3, H, W) float RGB in [0, 1] (normalised inside); output: (B, D, ceil(H/4),
 ceil(W/4)) embeddings, **L2-normalised** over D.
 H and W need not be multiples of 32 (skips are resized to match).
@@ -22,12 +25,13 @@ import json
 import logging
 import os
 import sys
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from ..options import option
 from .extractors import check_image, check_stride, output_size
 from .text import DIM
 
@@ -42,14 +46,14 @@ MEAN = (0.485, 0.456, 0.406)
 STD = (0.229, 0.224, 0.225)
 
 
-def shipped_weights_path() -> Path:
-    """The shipped weights: ``$CLR3D_LSEG_WEIGHTS`` if set, else ``assets/models/`` of the source
+def shipped_weights_path(name: str = "lseg_pixel_encoder.pt", env_var: str = WEIGHTS_ENV) -> Path:
+    """Shipped weights ``name``: ``$env_var`` if set, else ``assets/models/`` of the source
     tree (a checkout or an editable install), else ``share/clr3d/models/`` of the environment
-    (where a wheel installs them)."""
-    env = os.environ.get(WEIGHTS_ENV)
+    (where a wheel installs them). The defaults are the ``lseg`` encoder's; other shipped models
+    pass their own file name and variable."""
+    env = os.environ.get(env_var)
     if env:
         return Path(env)
-    name = "lseg_pixel_encoder.pt"
     source_tree = Path(__file__).resolve().parents[2] / "assets" / "models" / name
     installed = Path(sys.prefix) / "share" / "clr3d" / "models" / name
     return source_tree if source_tree.is_file() or not installed.is_file() else installed
@@ -59,31 +63,41 @@ def shipped_weights_path() -> Path:
 class PixelEncoderConfig:
     """Shape of a :class:`PixelEncoder` (saved beside its weights)."""
 
-    widths: tuple[int, ...] = field(default=(16, 32, 64, 128, 160), metadata={
-        "help": "channels of the five encoder stages (strides 2, 4, 8, 16, 32)"})
-    decoder_width: int = field(default=64, metadata={
-        "help": "channels of the feature-pyramid decoder"})
-    dim: int = field(default=384, metadata={
-        "help": "embedding width; must equal the text encoder's (MiniLM: 384)"})
-    temperature: float = field(default=0.07, metadata={
-        "help": "softmax temperature T of the per-pixel classifier (logits = pixel . text / T)"})
+    widths: tuple[int, ...] = option((16, 32, 64, 128, 160), "channels of the five encoder "
+                                     "stages (strides 2, 4, 8, 16, 32)")
+    decoder_width: int = option(64, "channels of the feature-pyramid decoder")
+    blocks: tuple[int, ...] = option((0, 1, 1, 1, 1), "residual 3x3 blocks after the strided "
+                                     "conv of each of the five stages")
+    dilations: tuple[int, ...] = option((1, 1, 1, 1, 1), "dilation of every second residual "
+                                        "block of each stage (context at low resolution "
+                                        "without more stride)")
+    dim: int = option(384, "embedding width; must equal the text encoder's (MiniLM: 384)")
+    temperature: float = option(0.07, "softmax temperature T of the per-pixel classifier "
+                                      "(logits = pixel . text / T)")
 
     def __post_init__(self) -> None:
         if len(self.widths) != 5 or min(self.widths) < 1:
             raise InputError(f"widths must be five positive channel counts, got {self.widths}")
+        if len(self.blocks) != 5 or min(self.blocks) < 0:
+            raise InputError(f"blocks must be five block counts >= 0, got {self.blocks}")
+        if len(self.dilations) != 5 or min(self.dilations) < 1:
+            raise InputError(f"dilations must be five values >= 1, got {self.dilations}")
         if self.decoder_width < 1 or self.dim < 1 or not self.temperature > 0:
             raise InputError("decoder_width, dim and temperature must be positive")
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        d["widths"] = list(self.widths)
+        for k in ("widths", "blocks", "dilations"):
+            d[k] = list(getattr(self, k))
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "PixelEncoderConfig":
-        known = {k: d[k] for k in ("widths", "decoder_width", "dim", "temperature") if k in d}
-        if "widths" in known:
-            known["widths"] = tuple(int(w) for w in known["widths"])
+        names = ("widths", "decoder_width", "blocks", "dilations", "dim", "temperature")
+        known = {k: d[k] for k in names if k in d}
+        for k in ("widths", "blocks", "dilations"):
+            if k in known:
+                known[k] = tuple(int(w) for w in known[k])
         return cls(**known)
 
 
@@ -93,15 +107,17 @@ def _build_module(cfg: PixelEncoderConfig):
     from torch import nn
     from torch.nn import functional as F
 
-    def conv_bn(cin, cout, stride=1, k=3):
-        return nn.Sequential(nn.Conv2d(cin, cout, k, stride, k // 2, bias=False),
+    def conv_bn(cin, cout, stride=1, k=3, dilation=1):
+        return nn.Sequential(nn.Conv2d(cin, cout, k, stride, dilation * (k // 2), dilation,
+                                       bias=False),
                              nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
 
     class Residual(nn.Module):
-        def __init__(self, c):
+        def __init__(self, c, dilation=1):
             super().__init__()
-            self.a = conv_bn(c, c)
-            self.b = nn.Sequential(nn.Conv2d(c, c, 3, 1, 1, bias=False), nn.BatchNorm2d(c))
+            self.a = conv_bn(c, c, dilation=dilation)
+            self.b = nn.Sequential(nn.Conv2d(c, c, 3, 1, dilation, dilation, bias=False),
+                                   nn.BatchNorm2d(c))
 
         def forward(self, x):
             return F.relu(x + self.b(self.a(x)))
@@ -111,10 +127,12 @@ def _build_module(cfg: PixelEncoderConfig):
             super().__init__()
             w = cfg.widths
             cin = (3,) + tuple(w[:-1])
-            # The stride-2 stem has no residual block: at half resolution it would cost more than
-            # all later stages together.
+            # By default the stride-2 stem has no residual block: at half resolution it would
+            # cost more than all later stages together.
             self.stages = nn.ModuleList(
-                nn.Sequential(conv_bn(ci, co, stride=2), *([Residual(co)] if i else []))
+                nn.Sequential(conv_bn(ci, co, stride=2),
+                              *(Residual(co, cfg.dilations[i] if j % 2 else 1)
+                                for j in range(cfg.blocks[i])))
                 for i, (ci, co) in enumerate(zip(cin, w)))
             self.context = nn.Sequential(nn.Conv2d(w[4], w[4], 1), nn.ReLU(inplace=True))
             d = cfg.decoder_width
@@ -124,7 +142,9 @@ def _build_module(cfg: PixelEncoderConfig):
             self.register_buffer("mean", torch.tensor(MEAN).view(1, 3, 1, 1), persistent=False)
             self.register_buffer("std", torch.tensor(STD).view(1, 3, 1, 1), persistent=False)
 
-        def forward(self, rgb):
+        def decode(self, rgb):
+            """(B, 3, H, W) -> (B, decoder_width, ceil(H/4), ceil(W/4)) features before the
+            head."""
             x = (rgb - self.mean) / self.std
             feats = []
             for stage in self.stages:
@@ -136,7 +156,22 @@ def _build_module(cfg: PixelEncoderConfig):
                 skip = self.lateral[i](feats[i + 1])
                 y = F.interpolate(y, size=skip.shape[-2:], mode="bilinear", align_corners=False)
                 y = self.smooth[i](y + skip)
-            return F.normalize(self.head(y), dim=1)
+            return y
+
+        def forward(self, rgb):
+            return F.normalize(self.head(self.decode(rgb)), dim=1)
+
+        def logits(self, rgb, text, temperature: float):
+            """``forward(rgb) . text / temperature`` per pixel, (B, K, h, w), without making
+            the D-channel map: with the head e = W y + b, e . t = y . (W^T t) + b . t and
+            |e|^2 = y^T (W^T W) y + 2 (W^T b) . y + b . b, all at decoder width."""
+            y = self.decode(rgb)
+            w = self.head.weight[:, :, 0, 0]                       # (D, C)
+            b = self.head.bias                                     # (D,)
+            dots = torch.einsum("bchw,kc->bkhw", y, text @ w) + (text @ b)[None, :, None, None]
+            gram_y = torch.einsum("bchw,cd->bdhw", y, w.T @ w)
+            sq = (y * gram_y).sum(1) + 2.0 * torch.einsum("bchw,c->bhw", y, w.T @ b) + b @ b
+            return dots / (sq.clamp_min(1e-24).sqrt()[:, None] * temperature)
 
     return Net()
 

@@ -10,7 +10,14 @@ a word never seen in training (a synonym) is scored the same way and lands near 
 
 Augmentation per crop: a random crop of 55-100 % of the shorter side resized to ``crop`` pixels,
 a horizontal flip with probability 1/2, and colour jitter (brightness, contrast, saturation and a
-per-channel gain).
+per-channel gain). With ``object_crops`` > 0 that fraction of the crops is *label-centred*
+(class-balanced sampling: a uniformly drawn label, a frame that holds it, a crop around one of
+its pixels), since wall, ceiling and floor are 84 % of all training pixels.
+
+Speed (one CPU thread): the logits come from :meth:`Net.logits` (the 384-d head folded into the
+K text embeddings, ~25 % of a step saved) and ``loss_stride`` 2 scores every second label pixel
+(the full-resolution upsampling and softmax were a third of a step). Decoded frames are held in
+memory for the whole run; a batch of 8 crops takes ~10 ms to cut.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..options import option
 from ..jobs import CancelToken, Progress, check, report
 from .labelled_frames import IGNORE, LabelledFrame, dataset_frames, vocabulary_of
 from .lseg import PixelEncoder, PixelEncoderConfig, load_pixel_encoder
@@ -36,34 +44,37 @@ log = logging.getLogger(__name__)
 class TrainConfig:
     """How ``clr3d train pixel-encoder`` trains."""
 
-    iterations: int = field(default=1500, metadata={"help": "optimiser steps"})
-    batch_size: int = field(default=8, metadata={"help": "crops per step"})
-    crop: int = field(default=112, metadata={"help": "side of a training crop in pixels"})
-    lr: float = field(default=3e-3, metadata={"help": "peak AdamW learning rate (cosine decay)"})
-    weight_decay: float = field(default=1e-4, metadata={"help": "AdamW weight decay"})
-    warmup: int = field(default=50, metadata={"help": "linear warm-up steps"})
-    seed: int = field(default=0, metadata={"help": "seed of the initialisation and the batches"})
-    max_minutes: float = field(default=0.0, metadata={
-        "help": "stop early after this many minutes of training (0: no limit)"})
-    threads: int = field(default=0, metadata={"help": "torch CPU threads (0: torch's default)"})
-    train_splits: tuple[str, ...] = field(default=("train",), metadata={
-        "help": "dataset splits trained on"})
-    eval_split: str = field(default="test", metadata={
-        "help": "held-out split scored after training ('' to skip)"})
-    eval_every: int = field(default=4, metadata={
-        "help": "score every n-th frame of the held-out scenes"})
+    iterations: int = option(1500, "optimiser steps")
+    batch_size: int = option(6, "crops per step")
+    crop: int = option(112, "side of a training crop in pixels")
+    lr: float = option(5e-3, "peak AdamW learning rate (cosine decay)")
+    weight_decay: float = option(1e-4, "AdamW weight decay")
+    warmup: int = option(20, "linear warm-up steps")
+    loss_stride: int = option(2, "take the loss on every n-th label pixel (1: all; 2 is "
+                                 "~25 % faster per step)")
+    object_crops: float = option(0.5, "fraction of crops centred on a pixel of a uniformly "
+                                      "drawn label (class-balanced sampling; the rest are "
+                                      "uniform crops)")
+    seed: int = option(0, "seed of the initialisation and the batches")
+    max_minutes: float = option(0.0, "stop early after this many minutes of training "
+                                     "(0: no limit)")
+    threads: int = option(0, "torch CPU threads (0: torch's default)")
+    train_splits: tuple[str, ...] = option(("train",), "dataset splits trained on")
+    eval_split: str = option("test", "held-out split scored after training ('' to skip)")
+    eval_every: int = option(4, "score every n-th frame of the held-out scenes")
     model: PixelEncoderConfig = field(default_factory=PixelEncoderConfig, metadata={
         "help": "network shape and softmax temperature (ignored with init_weights)"})
-    init_weights: str = field(default="", metadata={
-        "help": "continue from these .pt weights (and their network shape) instead of a "
-                "random initialisation ('' for none)"})
+    init_weights: str = option("", "continue from these .pt weights (and their network shape) "
+                                   "instead of a random initialisation ('' for none)")
 
     def __post_init__(self) -> None:
-        for name in ("iterations", "batch_size", "crop", "eval_every"):
+        for name in ("iterations", "batch_size", "crop", "eval_every", "loss_stride"):
             if int(getattr(self, name)) < 1:
                 raise InputError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.crop < 32:
             raise InputError(f"crop must be at least 32 pixels, got {self.crop}")
+        if not 0.0 <= self.object_crops <= 1.0:
+            raise InputError(f"object_crops must be in [0, 1], got {self.object_crops}")
         if not self.lr > 0 or self.max_minutes < 0:
             raise InputError("lr must be positive and max_minutes non-negative")
 
@@ -95,22 +106,62 @@ def class_weights(frames: Sequence[LabelledFrame], vocabulary: Sequence[str],
     return np.clip(w, *clip).astype(np.float32)
 
 
+def frames_by_label(targets: Sequence[np.ndarray], n_labels: int) -> list[np.ndarray]:
+    """For each label index 0..n_labels-1, the (m,) int64 indices of the frames whose targets
+    (each (H, W) int64 label indices) hold at least one pixel of it."""
+    holders: list[list[int]] = [[] for _ in range(n_labels)]
+    for i, t in enumerate(targets):
+        for k in np.unique(t):
+            if k != IGNORE:
+                holders[int(k)].append(i)
+    return [np.asarray(h, np.int64) for h in holders]
+
+
+def _crop_origin(rng: np.random.Generator, lab: np.ndarray, side: int, label: int | None
+                 ) -> tuple[int, int]:
+    """Top-left (y0, x0) of a ``side`` square in ``lab`` (H, W): uniform, or placed so that a
+    random pixel of ``label`` falls at a uniform position inside the square."""
+    h, w = lab.shape
+    if label is None:
+        return int(rng.integers(0, h - side + 1)), int(rng.integers(0, w - side + 1))
+    pix = np.flatnonzero(lab.reshape(-1) == label)
+    py, px = divmod(int(pix[rng.integers(len(pix))]), w)
+    y0 = int(np.clip(py - rng.integers(0, side), 0, h - side))
+    x0 = int(np.clip(px - rng.integers(0, side), 0, w - side))
+    return y0, x0
+
+
 def augmented_batch(frames: Sequence[LabelledFrame], targets: Sequence[np.ndarray],
-                    rng: np.random.Generator, batch: int, crop: int):
+                    rng: np.random.Generator, batch: int, crop: int, object_crops: float = 0.0,
+                    holders: Sequence[np.ndarray] | None = None):
     """A batch of augmented crops.
 
+    object_crops : fraction of the crops that are *label-centred*: a label drawn uniformly
+        among those some frame holds, a frame holding it, and a crop around one of its pixels
+        (so that a cup is seen as often as a wall); the others are uniform crops of uniform
+        frames.
+    holders : :func:`frames_by_label` of ``targets`` (computed here when None and needed).
     Returns rgb (B, 3, crop, crop) float32 tensor in [0, 1] and labels (B, crop, crop) int64
     tensor (IGNORE where unlabelled).
     """
     import torch
     from torch.nn import functional as F
 
+    if object_crops > 0 and holders is None:
+        holders = frames_by_label(targets, int(max(t.max(initial=0) for t in targets)) + 1)
+    held = [k for k, h in enumerate(holders or ()) if len(h)]
     rgbs, labs = [], []
-    for i in rng.integers(0, len(frames), batch):
+    for _ in range(batch):
+        label = None
+        if held and rng.random() < object_crops:
+            label = held[int(rng.integers(len(held)))]
+            i = int(holders[label][rng.integers(len(holders[label]))])
+        else:
+            i = int(rng.integers(0, len(frames)))
         img, lab = frames[i].image, targets[i]
         h, w = lab.shape
         side = max(8, int(min(h, w) * rng.uniform(0.55, 1.0)))
-        y0, x0 = rng.integers(0, h - side + 1), rng.integers(0, w - side + 1)
+        y0, x0 = _crop_origin(rng, lab, side, label)
         x = torch.from_numpy(np.ascontiguousarray(img[y0:y0 + side, x0:x0 + side]))
         x = x.permute(2, 0, 1)[None].float() / 255.0
         y = torch.from_numpy(np.ascontiguousarray(lab[y0:y0 + side, x0:x0 + side]))[None, None]
@@ -144,7 +195,25 @@ def lseg_loss(embeddings, text, labels, temperature: float, weights=None):
     import torch
     from torch.nn import functional as F
 
-    logits = torch.einsum("bdhw,kd->bkhw", embeddings, text) / temperature
+    return pixel_loss(torch.einsum("bdhw,kd->bkhw", embeddings, text) / temperature, labels,
+                      weights)
+
+
+def pixel_loss(logits, labels, weights=None, stride: int = 1):
+    """Weighted cross-entropy of (B, K, h, w) logits against (B, H, W) int64 labels (IGNORE where
+    unlabelled); returns (loss, pixel accuracy).
+
+    stride : the loss is taken on every ``stride``-th label pixel (rows and columns from
+        ``(stride - 1) // 2``), the logits upsampled bilinearly to that grid; 1 scores every
+        pixel. Upsampling and the softmax over K labels at full resolution cost about a third of
+        a training step; stride 2 makes that a quarter.
+    """
+    import torch
+    from torch.nn import functional as F
+
+    if stride > 1:
+        o = (stride - 1) // 2
+        labels = labels[:, o::stride, o::stride]
     logits = F.interpolate(logits, size=labels.shape[-2:], mode="bilinear", align_corners=False)
     loss = F.cross_entropy(logits, labels, weight=weights, ignore_index=IGNORE)
     with torch.no_grad():
@@ -198,6 +267,7 @@ def train_pixel_encoder(datasets: Sequence[str | Path], cfg: TrainConfig | None 
     targets = [f.label_index(vocab) for f in frames]
     text = torch.from_numpy(np.asarray(text_encoder.encode(list(vocab)), np.float32))
     weights = torch.from_numpy(class_weights(frames, vocab))
+    holders = frames_by_label(targets, len(vocab)) if cfg.object_crops > 0 else None
     log.info("training on %d frames, %d labels (%.1f s to load)", len(frames), len(vocab),
              time.perf_counter() - t_load)
 
@@ -229,8 +299,10 @@ def train_pixel_encoder(datasets: Sequence[str | Path], cfg: TrainConfig | None 
         check(cancel)
         for g in opt.param_groups:
             g["lr"] = lr_at(it, time.perf_counter() - t0)
-        x, y = augmented_batch(frames, targets, rng, cfg.batch_size, cfg.crop)
-        loss, acc = lseg_loss(net(x), text, y, enc.cfg.temperature, weights)
+        x, y = augmented_batch(frames, targets, rng, cfg.batch_size, cfg.crop,
+                               cfg.object_crops, holders)
+        loss, acc = pixel_loss(net.logits(x, text, enc.cfg.temperature), y, weights,
+                               cfg.loss_stride)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -256,12 +328,18 @@ def train_pixel_encoder(datasets: Sequence[str | Path], cfg: TrainConfig | None 
         "batch_size": cfg.batch_size,
         "crop": cfg.crop,
         "lr": cfg.lr,
+        "warmup": cfg.warmup,
+        "weight_decay": cfg.weight_decay,
+        "object_crops": cfg.object_crops,
+        "loss_stride": cfg.loss_stride,
+        "steps_per_second": round(done / max(train_s, 1e-9), 3),
         "seed": cfg.seed,
         "torch_threads": torch.get_num_threads(),
         "train_seconds": round(train_s, 1),
         "final_loss": round(float(np.mean(losses[-20:])), 4),
         "final_batch_accuracy": round(float(np.mean(accs[-20:])), 4),
         "parameters": enc.n_parameters,
+        "model": enc.cfg.to_dict(),
         "init_weights": cfg.init_weights or None,
     }
     scores = None

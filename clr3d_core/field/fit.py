@@ -213,10 +213,10 @@ def fit(data: FrameData, cfg: FieldConfig, split: Split | None = None,
         o, d, rgb, depth = pool.sample(cfg.rays_per_step, gen)
         if depth_guided:
             out = render_band(fld, o, d, depth, cfg.band, cfg.band_samples, True,
-                              cfg.background, cfg.fast_alpha_threshold)
+                              cfg.background, cfg.fast_alpha_threshold, gen)
         else:
             out = render_march(fld, o, d, cfg.step_ratio * fld.geometry.voxel_size, cfg.near,
-                               cfg.far, True, cfg.background, cfg.fast_alpha_threshold)
+                               cfg.far, True, cfg.background, cfg.fast_alpha_threshold, gen)
         mse = torch.mean((out.rgb - rgb) ** 2)
         loss = mse
         if depth_guided and cfg.depth_weight > 0:

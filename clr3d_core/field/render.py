@@ -38,10 +38,19 @@ class RenderOutput:
     acc: object
 
 
-def band_samples(depth_center, dir_norm, band: float, n: int, jitter: bool):
+def _uniform(shape, like, gen):
+    """Uniform [0, 1) noise of ``shape`` on ``like``'s device, drawn from the CPU generator
+    ``gen`` (so a seeded fit is reproducible on any device; None: torch's global one)."""
+    import torch
+
+    return torch.rand(shape, generator=gen).to(like.device, like.dtype)
+
+
+def band_samples(depth_center, dir_norm, band: float, n: int, jitter: bool, gen=None):
     """Sample depths ``t`` (R, S) and metric step lengths (R, S) in a band around ``depth_center``.
 
     depth_center : (R,) surface depth along camera z; dir_norm : (R,) length of the ray direction.
+    jitter : move each sample by up to half a step, with noise from the ``torch.Generator`` gen.
     """
     import torch
 
@@ -50,7 +59,7 @@ def band_samples(depth_center, dir_norm, band: float, n: int, jitter: bool):
     t = depth_center[:, None] + lin[None, :] * half_t[:, None]
     step_t = (2.0 * half_t / (n - 1))[:, None].expand(-1, n)
     if jitter:
-        t = t + (torch.rand_like(t) - 0.5) * step_t
+        t = t + (_uniform(t.shape, t, gen) - 0.5) * step_t
     t = t.clamp_min(1e-3)
     return t, step_t * dir_norm[:, None]
 
@@ -69,7 +78,7 @@ def ray_box(origins, dirs, bounds: np.ndarray, near: float, far: float):
 
 
 def march_samples(origins, dirs, bounds: np.ndarray, step_m: float, near: float, far: float,
-                  jitter: bool, max_samples: int = 1024):
+                  jitter: bool, max_samples: int = 1024, gen=None):
     """Whole-ray samples: ``t`` (R, S), metric steps (R, S) and validity (R, S) bool."""
     import torch
 
@@ -79,7 +88,7 @@ def march_samples(origins, dirs, bounds: np.ndarray, step_m: float, near: float,
     span = ((t_out - t_in) / step_t).clamp_min(0)
     n = int(min(max(float(span.max()) if len(span) else 1.0, 1.0) + 1, max_samples))
     k = torch.arange(n, device=origins.device, dtype=origins.dtype)
-    offset = torch.rand(len(origins), 1, device=origins.device) if jitter else 0.5
+    offset = _uniform((len(origins), 1), origins, gen) if jitter else 0.5
     t = t_in[:, None] + (k[None, :] + offset) * step_t[:, None]
     valid = t < t_out[:, None]
     steps = torch.full_like(t, step_m)
@@ -127,16 +136,16 @@ def composite(field, origins, dirs, t, step_m, valid=None, background: float = 0
 
 def render_band(field, origins, dirs, depth_center, band: float, n_samples: int,
                 jitter: bool = False, background: float = 0.0,
-                fast_alpha_threshold: float = 1e-4) -> RenderOutput:
+                fast_alpha_threshold: float = 1e-4, gen=None) -> RenderOutput:
     """Render rays whose surface is near ``depth_center`` (R,) (see :func:`band_samples`)."""
-    t, steps = band_samples(depth_center, dirs.norm(dim=1), band, n_samples, jitter)
+    t, steps = band_samples(depth_center, dirs.norm(dim=1), band, n_samples, jitter, gen)
     return composite(field, origins, dirs, t, steps, None, background, fast_alpha_threshold)
 
 
 def render_march(field, origins, dirs, step_m: float, near: float, far: float,
                  jitter: bool = False, background: float = 0.0,
-                 fast_alpha_threshold: float = 1e-4) -> RenderOutput:
+                 fast_alpha_threshold: float = 1e-4, gen=None) -> RenderOutput:
     """Render rays by whole-ray marching through the grid box (see :func:`march_samples`)."""
     t, steps, valid = march_samples(origins, dirs, field.geometry.bounds, step_m, near, far,
-                                    jitter)
+                                    jitter, gen=gen)
     return composite(field, origins, dirs, t, steps, valid, background, fast_alpha_threshold)

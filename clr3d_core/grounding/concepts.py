@@ -5,9 +5,11 @@ extractor's, see :mod:`clr3d_core.features.extractors`), so the voxel's score fo
 ``f . t``. A concept is grounded against a vocabulary (the generator's categories, the structure
 classes and the concept itself) with LSeg's classifier: the probability of the concept at a voxel
 is ``softmax_k(f . t_k / T)`` at the concept, over the concept and its competitors. Vocabulary
-labels whose text is nearly the same as the concept's (cosine >= ``same_concept_similarity``:
-a typed "couch" and the label "sofa") are the same concept and do not compete with it, so a word
-never seen in training is grounded through its text embedding alone.
+labels whose text is nearly the same as the concept's (cosine >= ``same_concept_similarity``)
+are the same concept and do not compete with it; so is, for a word outside the vocabulary, the
+label whose text is the most similar to it (:func:`nearest_label`: a typed "couch" names the
+label "sofa", "dining table" names "table") when that similarity reaches ``name_similarity``.
+A word never seen in training is thus grounded through its text embedding alone.
 
 FILTER(concept) returns the voxels where the concept has the highest probability and that
 probability is at least ``threshold``.
@@ -26,6 +28,8 @@ from ..errors import InputError
 log = logging.getLogger(__name__)
 
 STRUCTURE_LABELS = ("wall", "floor", "ceiling", "door", "window")
+# A word outside the vocabulary names its most similar label when their text cosine reaches this.
+NAME_SIMILARITY = 0.35
 
 
 def default_vocabulary() -> tuple[str, ...]:
@@ -46,6 +50,9 @@ class GroundingConfig:
     same_concept_similarity: float = field(default=0.8, metadata={
         "help": "vocabulary labels whose text cosine to the concept is at least this are the "
                 "same concept (synonyms) and do not compete with it"})
+    name_similarity: float = field(default=NAME_SIMILARITY, metadata={
+        "help": "a concept outside the vocabulary names its most similar label (which then "
+                "does not compete with it) when their text cosine is at least this"})
 
     def __post_init__(self) -> None:
         if not self.temperature > 0:
@@ -54,6 +61,17 @@ class GroundingConfig:
             raise InputError(f"threshold must lie in [0, 1], got {self.threshold}")
         if not -1.0 <= self.same_concept_similarity <= 1.0:
             raise InputError("same_concept_similarity must lie in [-1, 1]")
+
+
+def nearest_label(word_embedding: np.ndarray, label_embeddings: np.ndarray,
+                  min_similarity: float = NAME_SIMILARITY) -> int:
+    """Index of the label (rows of ``label_embeddings`` (K, D), unit) whose text is the most
+    similar to ``word_embedding`` (D,), or -1 when no cosine reaches ``min_similarity``."""
+    if len(label_embeddings) == 0:
+        return -1
+    sims = np.asarray(label_embeddings, np.float32) @ np.asarray(word_embedding, np.float32)
+    best = int(np.argmax(sims))
+    return best if sims[best] >= min_similarity else -1
 
 
 @dataclass(frozen=True)
@@ -128,6 +146,10 @@ class Grounder:
         t = np.asarray(self.embed([word]), np.float32).reshape(-1)
         same = self.text @ t >= self.cfg.same_concept_similarity
         same |= np.array([v == word for v in self.vocabulary])
+        if word not in self.vocabulary:
+            named = nearest_label(t, self.text, self.cfg.name_similarity)
+            if named >= 0:
+                same[named] = True
         return word, t, same
 
     def _probability(self, feats: np.ndarray, rival_logits: np.ndarray, t: np.ndarray):

@@ -47,10 +47,11 @@ class SceneFeatures:
 
 
 def _key(ckpt, extractor_name: str, stride: int) -> dict:
+    from ..features.extractors import extractor_key
     from ..field.scene_field import checkpoint_key
 
-    return {**checkpoint_key(ckpt), "extractor": extractor_name, "stride": int(stride),
-            "version": 1}
+    return {**checkpoint_key(ckpt), **extractor_key(extractor_name), "extractor": extractor_name,
+            "stride": int(stride), "version": 1}
 
 
 def scene_features(scene, extractor, extractor_name: str, stride: int, preset_name: str = "fast",

@@ -8,6 +8,11 @@
 * :mod:`.executor`: :func:`execute` -> answer, trace, highlight;
 * :mod:`.lexicon`, :mod:`.phrases`, :mod:`.grammar`: the rule parser, question -> program;
 * :mod:`.parsers`: the parser registry (``parse_question(text, parser="grammar")``);
+* :mod:`.seq2seq` (+ ``seq2seq_tokens``, ``seq2seq_model``, ``seq2seq_train``): the paper's
+  LSTM sequence-to-sequence parser (``parser="lstm"``, shipped weights);
+* :mod:`.relation_nets`, :mod:`.relation_train`: the paper's learned relation modules
+  (``relations="learned"``, shipped weights);
+* :mod:`.qa_lstm`: the "LSTM (question only)" baseline of Table 1;
 * :mod:`.baselines`: the Q-type (rand.) / (freq.) baselines of Table 1.
 """
 

@@ -3,7 +3,7 @@
 A parser is ``fn(question: str) -> Program`` that raises
 :class:`~clr3d_core.reason.phrases.ParseError` (an :class:`~clr3d_core.errors.InputError`) for a
 question it cannot read. "grammar" (:func:`clr3d_core.reason.grammar.parse`) is registered
-here; the LSTM sequence-to-sequence parser registers itself where it is defined.
+here, and "lstm" (:mod:`clr3d_core.reason.seq2seq`, the shipped weights, loaded on first use).
 """
 
 from __future__ import annotations
@@ -49,3 +49,14 @@ def _grammar() -> Parser:
 
 register_parser("grammar", _grammar,
                 "rule parser covering every question template, multi-word and unseen concepts")
+
+
+def _lstm() -> Parser:
+    from .seq2seq import shipped_parser
+
+    return shipped_parser()
+
+
+register_parser("lstm", _lstm,
+                "the paper's LSTM seq2seq parser (attention, copied concept words), shipped "
+                "weights")

@@ -285,3 +285,17 @@ register_relation_backend(
     "geometric", GeometricRelations,
     "reference definitions on z-up axis-aligned boxes (GeometricRelations); questions are "
     "generated from it")
+
+
+def _learned_backend() -> RelationBackend:
+    """The learned relation modules (imported only when asked for: they need torch)."""
+    from .relation_nets import LearnedRelations
+
+    return LearnedRelations()
+
+
+register_relation_backend(
+    "learned", _learned_backend,
+    "the paper's learned relation modules: one small 3D conv net per relation over the "
+    "instances' voxel grids (relation_nets.LearnedRelations; weights assets/models/relations.pt, "
+    "made by 'clr3d train relations')")

@@ -7,6 +7,8 @@
   (argmax against the text embeddings of the label names) — fused into the occupied voxels
   (:func:`clr3d_core.features.fuse_features`); each node takes its argmax label, and its density
   is the one-voxel alpha ``1 - exp(-sigma)`` in [0, 1], so the paper's threshold 0.5 applies.
+  The semantic masks are labelled with the scene's own label names; ``lseg`` reads no ground
+  truth and labels with :func:`~clr3d_core.grounding.concepts.default_vocabulary`.
 * ``mesh`` — a diagnostic that measures the segmentation algorithms alone: the ground-truth
   mesh (``gt/mesh.ply`` of ``scene.json``) sampled densely on its surface and voxelised on a
   lattice of ``voxel_size`` (nodes at integer multiples of it), each node labelled by the
@@ -172,7 +174,7 @@ class LsegLabelMaps(OneHotMaps):
 
 
 def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None,
-                 voxel_size: float | None = None, stride: int = 1, device: str = "cpu",
+                 voxel_size: float | None = None, stride: int = 2, device: str = "cpu",
                  features: str = "semantic", progress: Progress | None = None,
                  cancel: CancelToken | None = None) -> LabelledScene:
     """The ``field`` source (see the module docstring).
@@ -193,10 +195,10 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     if features == "semantic" and not scene.has_semantic:
         raise SceneError("the 'field' source with semantic features needs semantic masks on "
                          "every frame", scene.root)
-    labels = _labels_of(scene)
+    labels = _labels_of(scene) if features == "semantic" else {}
     ckpt = checkpoint_path(scene.root)
     cache = scene.output_dir / "segment" / f"voxels_{features}.npz"
-    cached = _read_cache(cache, ckpt, stride)
+    cached = _read_cache(cache, ckpt, stride, features)
     if cached is not None:
         return LabelledScene(cached, "field", None, (f"reused the fused labels {cache}",))
     data = frame_data_from_scene(scene)
@@ -204,9 +206,14 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
                      progress=progress, cancel=cancel)
     field, cfg = sf.field, sf.config
     notes = [sf.note]
-    names = tuple(sorted(set(labels.values())))
-    maps = (OneHotMaps(scene, names, labels, stride) if features == "semantic"
-            else LsegLabelMaps(scene, names, max(stride, 2)))
+    if features == "semantic":
+        names = tuple(sorted(set(labels.values())))
+        maps = OneHotMaps(scene, names, labels, stride)
+    else:
+        from ..grounding.concepts import default_vocabulary
+
+        names = default_vocabulary()
+        maps = LsegLabelMaps(scene, names, max(stride, 2))
     grid = fuse_features(field.cpu(), data, maps, cfg,
                          progress=progress, cancel=cancel)
     scores = grid.features[:, :len(names)]
@@ -215,29 +222,31 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     sigma = field.node_sigma().reshape(-1).cpu().numpy()[grid.rows]
     density = (1.0 - np.exp(-sigma)).astype(np.float32)
     vox = VoxelLabels(grid.points(), grid.geometry.voxel_size, lab, names, density)
-    _write_cache(cache, ckpt, stride, vox)
+    _write_cache(cache, ckpt, stride, features, vox)
     return LabelledScene(vox, "field", None, tuple(notes))
 
 
-def _cache_key(ckpt, stride: int) -> dict:
+def _cache_key(ckpt, stride: int, features: str) -> dict:
+    from ..features.extractors import extractor_key
     from ..field.scene_field import checkpoint_key
 
-    return {**checkpoint_key(ckpt), "stride": int(stride), "version": 1}
+    return {**checkpoint_key(ckpt), **extractor_key(features), "stride": int(stride),
+            "version": 2}
 
 
-def _write_cache(path, ckpt, stride: int, vox: VoxelLabels) -> None:
+def _write_cache(path, ckpt, stride: int, features: str, vox: VoxelLabels) -> None:
     """Keep the fused labelled voxels beside the field (valid while the checkpoint is)."""
     import json
 
     from ..storage import write_npz
 
-    meta = {"key": _cache_key(ckpt, stride), "label_names": list(vox.label_names),
+    meta = {"key": _cache_key(ckpt, stride, features), "label_names": list(vox.label_names),
             "voxel_size": vox.voxel_size}
     write_npz(path, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), points=vox.points,
               labels=vox.labels, density=vox.density)
 
 
-def _read_cache(path, ckpt, stride: int) -> VoxelLabels | None:
+def _read_cache(path, ckpt, stride: int, features: str) -> VoxelLabels | None:
     """The cached labelled voxels of :func:`_write_cache`, or None when missing or stale."""
     import json
 
@@ -246,7 +255,7 @@ def _read_cache(path, ckpt, stride: int) -> VoxelLabels | None:
     try:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(z["meta"].tobytes().decode())
-            if meta.get("key") != _cache_key(ckpt, stride):
+            if meta.get("key") != _cache_key(ckpt, stride, features):
                 return None
             return VoxelLabels(z["points"], float(meta["voxel_size"]),
                                z["labels"].astype(np.int64), tuple(meta["label_names"]),

@@ -1,0 +1,72 @@
+"""``clr3d eval DATASET``: question-answering accuracy per family, the paper's Table 1 layout.
+
+Every scene of the split is prepared first when needed (field fitted with the ``fast`` preset,
+pixel features fused, instances and rooms segmented; cached in the scene folder), so a first run
+on a dataset takes minutes per scene and later runs seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from .command import Command, ProgressBar
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..eval.vqa import ROWS
+    from ..reason.parsers import parsers
+    from ..reason.relations import relation_backends
+
+    p.add_argument("dataset", help="a dataset folder made by 'clr3d dataset'")
+    p.add_argument("--split", default="test", help="split to evaluate (default test)")
+    p.add_argument("--features", default="lseg", choices=("lseg", "semantic"),
+                   help="pixel features of the 'CLR3D' row (default lseg)")
+    p.add_argument("--parser", default="grammar", choices=tuple(parsers()),
+                   help="question parser of the CLR3D rows (default grammar)")
+    p.add_argument("--relations", default="geometric", choices=tuple(relation_backends()),
+                   help="relation back-end of the CLR3D rows (default geometric)")
+    p.add_argument("--rows", default=",".join(ROWS), metavar="ROW,ROW",
+                   help="comma-separated rows to compute (default: all of "
+                        f"{', '.join(ROWS)})")
+    p.add_argument("--unseen", action="store_true",
+                   help="use questions_unseen.json (test concepts replaced by synonyms)")
+    p.add_argument("--max-scenes", type=int, default=0, metavar="N",
+                   help="only the first N scenes of the split (0: all)")
+    p.add_argument("--preset", default="fast", help="field preset for scenes without a field")
+    p.add_argument("--iterations", type=int, default=None, metavar="N",
+                   help="override the preset's optimisation steps when fitting")
+    p.add_argument("--out", default=None, metavar="JSON",
+                   help="also write the result here (refused if it exists)")
+
+
+def _run(args: argparse.Namespace) -> dict[str, Any]:
+    from pathlib import Path
+
+    from ..errors import OutputExistsError
+    from ..eval.vqa import EvalConfig, evaluate_dataset
+    from ..storage import write_json
+
+    if args.out and Path(args.out).exists():
+        raise OutputExistsError("already exists; choose another --out", args.out)
+    rows = tuple(r.strip() for r in args.rows.split(",") if r.strip())
+    cfg = EvalConfig(split=args.split, features=args.features, parser=args.parser,
+                     relations=args.relations, rows=rows, unseen=args.unseen,
+                     max_scenes=args.max_scenes, preset=args.preset,
+                     iterations=args.iterations)
+    with ProgressBar("scenes", enabled=not getattr(args, "json", False)) as bar:
+        result = evaluate_dataset(args.dataset, cfg, progress=bar)
+    if args.out:
+        write_json(args.out, result)
+    return result
+
+
+def _describe(r: dict[str, Any]) -> str:
+    from ..eval.vqa import format_table
+
+    return format_table(r)
+
+
+COMMAND = Command(name="eval", help="question-answering accuracy on a dataset split, per "
+                                    "question family (the paper's Table 1)",
+                  add_arguments=_add_arguments, run=_run, describe=_describe)

@@ -1,0 +1,197 @@
+"""Question answering on a dataset split, in the layout of the paper's Table 1.
+
+Rows (methods) and what they see:
+
+* ``Q-type (rand.)`` / ``Q-type (freq.)``: the question's template and the training split's
+  answers only (:mod:`clr3d_core.reason.baselines`);
+* ``LSTM (question only)``: the shipped question-only LSTM (:mod:`clr3d_core.reason.qa_lstm`);
+* ``CLR3D``: the parsed program executed on the scene prepared with the default (``lseg``)
+  pixel features — no ground truth is read;
+* ``CLR3D w/ semantic``: the same with the ``semantic`` features (the scene's semantic masks,
+  the paper's oracle features);
+* ``CLR3D w/ instance``: the parsed program executed on the ground-truth instances and rooms
+  (``scene.json``): oracle instances, so what is left to fail is the parser and the relations.
+
+Columns: accuracy (percent) per family — concept, counting, relation, comparison — and overall.
+An answer of "unknown" (the program needs an object the scene lacks) counts as wrong. The
+questions are the dataset's balanced ``questions.json`` (or ``questions_unseen.json``, whose
+test concepts are replaced by synonyms) filtered to the split.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import InputError
+from ..jobs import CancelToken, Progress, check, report
+
+log = logging.getLogger(__name__)
+
+ROWS = ("Q-type (rand.)", "Q-type (freq.)", "LSTM (question only)", "CLR3D",
+        "CLR3D w/ semantic", "CLR3D w/ instance")
+SCENE_ROWS = ("CLR3D", "CLR3D w/ semantic", "CLR3D w/ instance")
+COLUMNS = ("concept", "counting", "relation", "comparison", "overall")
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """What :func:`evaluate_dataset` runs."""
+
+    split: str = "test"
+    features: str = "lseg"
+    parser: str = "grammar"
+    relations: str = "geometric"
+    rows: tuple[str, ...] = ROWS
+    unseen: bool = False
+    max_scenes: int = 0
+    preset: str = "fast"
+    iterations: int | None = None
+
+    def __post_init__(self) -> None:
+        unknown = [r for r in self.rows if r not in ROWS]
+        if unknown:
+            raise InputError(f"unknown Table 1 rows {unknown}; choose from {list(ROWS)}")
+        if self.max_scenes < 0:
+            raise InputError(f"max_scenes must be >= 0, got {self.max_scenes}")
+
+
+def dataset_questions(dataset: str | Path, unseen: bool = False) -> list:
+    """Every question of a dataset (``questions.json`` or ``questions_unseen.json``)."""
+    from ..datagen.questions import read_questions
+    from ..scene.folder import QUESTIONS_JSON
+
+    path = Path(dataset) / ("questions_unseen.json" if unseen else QUESTIONS_JSON)
+    if not path.is_file():
+        raise InputError("the dataset has no questions (make it with 'clr3d dataset' without "
+                         "--no-questions)", path)
+    return read_questions(path)
+
+
+def scene_predictions(scene_dir: Path, questions: Sequence, rows: Sequence[str],
+                      features: str = "lseg", parser: str = "grammar",
+                      relations: str = "geometric", preset: str = "fast",
+                      iterations: int | None = None, progress: Progress | None = None,
+                      cancel: CancelToken | None = None) -> dict[str, list[str]]:
+    """Answers of the scene rows (``SCENE_ROWS``) to the ``questions`` of one scene.
+
+    Returns row -> one predicted answer per question, in order. Preparing the scene (fitting its
+    field when it has none) happens here and is cached in the scene folder.
+    """
+    from ..prepare import PreparedView, prepare_scene
+    from ..prepare.ask import answer_questions
+    from ..reason.sceneview import GroundTruthView
+    from ..scene import load_scene
+
+    scene = load_scene(scene_dir)
+    out: dict[str, list[str]] = {}
+    for row in rows:
+        check(cancel)
+        if row == "CLR3D w/ instance":
+            if scene.ground_truth is None:
+                raise InputError("'CLR3D w/ instance' needs the ground truth scene.json",
+                                 scene.root)
+            view = GroundTruthView(scene.ground_truth)
+        elif row in ("CLR3D", "CLR3D w/ semantic"):
+            feats = features if row == "CLR3D" else "semantic"
+            view = PreparedView(prepare_scene(scene, feats, preset=preset, iterations=iterations,
+                                              progress=progress, cancel=cancel))
+        else:
+            continue
+        out[row] = answer_questions(view, [q.question for q in questions], parser, relations)
+    return out
+
+
+def _question_only_rows(rows: Sequence[str], train: list, test: list) -> dict[str, list[str]]:
+    from ..reason.baselines import QTypeBaseline
+
+    out: dict[str, list[str]] = {}
+    for row, mode in (("Q-type (rand.)", "rand"), ("Q-type (freq.)", "freq")):
+        if row in rows:
+            base = QTypeBaseline(mode).fit(train)
+            out[row] = [base.predict(q) for q in test]
+    if "LSTM (question only)" in rows:
+        from ..reason.qa_lstm import load_question_only_lstm
+
+        model = load_question_only_lstm()
+        out["LSTM (question only)"] = [model.predict(q.question) for q in test]
+    return out
+
+
+def evaluate_dataset(dataset: str | Path, cfg: EvalConfig | None = None,
+                     progress: Progress | None = None, cancel: CancelToken | None = None,
+                     scene_rows: Callable[..., dict[str, list[str]]] = scene_predictions
+                     ) -> dict:
+    """Table 1 on ``cfg.split`` of ``dataset``.
+
+    scene_rows : computes the scene rows of one scene (:func:`scene_predictions`'s signature);
+        a batch runner passes answers it computed elsewhere.
+
+    Returns ``{"rows": {row: {column: percent}}, "n_questions": n, "n_scenes": s,
+    "per_scene": {scene_id: {row: percent overall}}, "split": ..., ...}``.
+    """
+    from ..datagen.dataset import dataset_scene_dirs
+    from ..reason.baselines import accuracy_by_family
+
+    cfg = cfg or EvalConfig()
+    scenes = dataset_scene_dirs(dataset, (cfg.split,))
+    questions = dataset_questions(dataset, cfg.unseen)
+    if cfg.max_scenes:
+        scenes = scenes[:cfg.max_scenes]
+    by_scene: dict[str, list] = defaultdict(list)
+    for q in questions:
+        if q.split == cfg.split:
+            by_scene[q.scene_id].append(q)
+    scenes = [s for s in scenes if by_scene.get(s.name)]
+    if not scenes:
+        raise InputError(f"no questions of split {cfg.split!r} for its scenes",
+                         Path(dataset) / "splits.json")
+    test = [q for s in scenes for q in by_scene[s.name]]
+    train = [q for q in questions if q.split == "train"] or test
+    predictions = _question_only_rows(cfg.rows, train, test)
+    per_scene: dict[str, dict[str, float]] = {}
+    scene_answers: dict[str, list[str]] = defaultdict(list)
+    wanted = [r for r in cfg.rows if r in SCENE_ROWS]
+    for k, scene in enumerate(scenes):
+        report(progress, k, len(scenes), scene.name)
+        qs = by_scene[scene.name]
+        answers = scene_rows(scene, qs, wanted, features=cfg.features, parser=cfg.parser,
+                             relations=cfg.relations, preset=cfg.preset,
+                             iterations=cfg.iterations, cancel=cancel)
+        per_scene[scene.name] = {}
+        for row in wanted:
+            scene_answers[row] += answers[row]
+            per_scene[scene.name][row] = accuracy_by_family(qs, answers[row])["overall"]
+    report(progress, len(scenes), len(scenes), "done")
+    predictions.update(scene_answers)
+    table = {row: _columns(accuracy_by_family(test, predictions[row]))
+             for row in cfg.rows if row in predictions}
+    families = {c: sum(1 for q in test if q.family_name == c) for c in COLUMNS[:-1]}
+    return {"rows": table, "n_questions": len(test), "n_scenes": len(scenes),
+            "questions_per_family": families, "split": cfg.split, "features": cfg.features,
+            "parser": cfg.parser, "relations": cfg.relations, "unseen": cfg.unseen,
+            "per_scene": per_scene}
+
+
+def _columns(acc: dict[str, float]) -> dict[str, float | None]:
+    """Every column of the table (None where the split has no question of a family)."""
+    return {c: (round(acc[c], 2) if c in acc else None) for c in COLUMNS}
+
+
+def format_table(result: dict) -> str:
+    """The Table 1 layout as text."""
+    width = max(len(r) for r in result["rows"]) + 2
+    head = f"{'method':{width}s}" + "".join(f"{c:>12s}" for c in COLUMNS)
+    lines = [head, "-" * len(head)]
+    for row, cols in result["rows"].items():
+        cells = "".join(f"{'-' if v is None else f'{v:.1f}':>12s}" for v in cols.values())
+        lines.append(f"{row:{width}s}{cells}")
+    n = result["questions_per_family"]
+    lines.append(f"{result['n_questions']} questions ({', '.join(f'{v} {k}' for k, v in n.items())})"
+                 f" on {result['n_scenes']} {result['split']} scenes; features "
+                 f"{result['features']}, parser {result['parser']}, relations "
+                 f"{result['relations']}{', unseen concepts' if result['unseen'] else ''}")
+    return "\n".join(lines)

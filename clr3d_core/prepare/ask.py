@@ -1,0 +1,93 @@
+"""Ask a prepared scene a question: parse, execute, and say what to highlight.
+
+:func:`ask` is what ``clr3d ask``, the GUI and the evaluation call. A question the parser cannot
+read raises :class:`~clr3d_core.reason.phrases.ParseError` (its message lists questions that can
+be asked); a program that cannot be answered on this scene ("the sofa" when no sofa was found)
+becomes the answer ``"unknown"`` with the reason in ``error``, because a scene that lacks what a
+question assumes is a wrong answer, not a crash.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ..reason.executor import ExecutionError, TraceStep, execute
+from ..reason.parsers import get_parser
+from ..reason.program import Program
+from ..reason.sceneview import SceneView
+from .structures import PreparedScene
+
+log = logging.getLogger(__name__)
+
+UNKNOWN = "unknown"
+
+
+@dataclass(frozen=True)
+class Answer:
+    """The answer to one question.
+
+    answer : one word (yes/no, a number, a concept) or "unknown" (see ``error``).
+    highlight : instance ids the answer is about; rooms : room ids.
+    trace : every executed step; ms : parse + execute time, milliseconds.
+    """
+
+    question: str
+    answer: str
+    program: Program
+    highlight: tuple[int, ...]
+    rooms: tuple[int, ...]
+    trace: tuple[TraceStep, ...]
+    ms: float
+    error: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"question": self.question, "answer": self.answer,
+                "program": self.program.to_dict(), "program_text": self.program.to_text(),
+                "highlight": list(self.highlight), "rooms": list(self.rooms),
+                "trace": [t.to_dict() for t in self.trace], "ms": round(self.ms, 3),
+                "error": self.error}
+
+
+def ask_view(view: SceneView, question: str, parser: str = "grammar",
+             relations: str = "geometric") -> Answer:
+    """Answer ``question`` on any scene view (a prepared scene's or a ground-truth one)."""
+    start = time.perf_counter()
+    program = get_parser(parser)(question)
+    try:
+        res = execute(program, view, relations)
+    except ExecutionError as exc:
+        return Answer(question, UNKNOWN, program, (), (), (),
+                      (time.perf_counter() - start) * 1e3, str(exc))
+    return Answer(question, res.answer, program, res.highlight, res.rooms, res.trace,
+                  (time.perf_counter() - start) * 1e3)
+
+
+def answer_questions(view: SceneView, questions: Sequence[str], parser: str = "grammar",
+                     relations: str = "geometric") -> list[str]:
+    """One answer per question for an evaluation: a question the parser cannot read is
+    answered ``"unknown"`` (a wrong answer) instead of stopping the run."""
+    from ..errors import InputError
+
+    get_parser(parser)  # an unknown parser name is the caller's error, not every question's
+    out = []
+    for q in questions:
+        try:
+            out.append(ask_view(view, q, parser, relations).answer)
+        except InputError as exc:
+            log.debug("unanswered %r: %s", q, exc)
+            out.append(UNKNOWN)
+    return out
+
+
+def ask(prepared: PreparedScene, question: str, parser: str = "grammar",
+        relations: str = "geometric", view: SceneView | None = None) -> Answer:
+    """Answer ``question`` on ``prepared`` (``view``: a :class:`PreparedView` to reuse, so that
+    its concept-matching cache carries over between questions)."""
+    from .view import PreparedView
+
+    return ask_view(view if view is not None else PreparedView(prepared), question, parser,
+                    relations)

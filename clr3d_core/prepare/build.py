@@ -1,0 +1,127 @@
+"""Prepare a scene for questions: field -> fused voxel labels -> instances and rooms -> mesh.
+
+:func:`prepare_scene` runs the stages once and caches the result
+(:mod:`clr3d_core.prepare.store`); a second call on an unchanged scene only reads the cache.
+
+* **voxels**: the scene's field (fitted with a preset when it has no checkpoint) with per-pixel
+  labels fused into its occupied voxels (:func:`clr3d_core.segment.sources.field_voxels`): the
+  ``lseg`` pixel encoder's labels over the default vocabulary, or the semantic masks
+  (``semantic``, the paper's "w/ Semantic" oracle);
+* **instances and rooms**: :func:`clr3d_core.segment.segment` (the size-prior default method or
+  the paper's DBSCAN); room types are inferred from their objects (:mod:`.rooms`);
+* **mesh**: the field's iso-surface where the depth frames saw a surface
+  (:func:`clr3d_core.field.extract_mesh` with the seen mask), each vertex given the concept,
+  instance and room of the nearest labelled voxel within ``1.5`` voxels (a vertex farther from
+  every labelled voxel keeps -1); a vertex's room is the floor-plan room under it.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from ..errors import InputError
+from ..jobs import CancelToken, Progress, check
+from ..reason.sceneview import Instance, Room
+from .rooms import GENERIC_ROOM, infer_room_type
+from .store import FEATURES, load_prepared, save_prepared
+from .structures import LabelledMesh, PreparedScene
+
+log = logging.getLogger(__name__)
+
+# A mesh vertex takes the labels of the nearest labelled voxel within this many voxel sizes.
+VERTEX_LABEL_RADIUS = 1.5
+
+
+def prepare_scene(scene, features: str = "lseg", method: str = "default", preset: str = "fast",
+                  iterations: int | None = None, voxel_size: float | None = None,
+                  force: bool = False,
+                  progress: Progress | None = None,
+                  cancel: CancelToken | None = None) -> PreparedScene:
+    """The scene ready for questions, rendering and export (see the module docstring).
+
+    Parameters
+    ----------
+    scene : a loaded scene folder (:func:`clr3d_core.scene.load_scene`).
+    features : "lseg" (default, no ground truth read) or "semantic" (needs semantic masks).
+    method : instance method, "default" or "dbscan".
+    preset, iterations, voxel_size : field preset (and optional step count and voxel size,
+        metres) used when the scene has no field checkpoint yet.
+    force : rebuild even when a valid cache exists (the field checkpoint is kept).
+    """
+    from ..segment import METHODS, SegmentConfig, SizePrior, segment
+    from ..segment.sources import field_voxels
+
+    if features not in FEATURES:
+        raise InputError(f"unknown pixel features {features!r}; choose {' or '.join(FEATURES)}")
+    if method not in METHODS:
+        raise InputError(f"unknown instance method {method!r}; choose one of "
+                         f"{', '.join(METHODS)}")
+    if not force:
+        cached = load_prepared(scene.root, features, method)
+        if cached is not None:
+            return cached
+    ls = field_voxels(scene, preset, iterations, voxel_size, features=features,
+                      progress=progress, cancel=cancel)
+    check(cancel)
+    vox = ls.voxels
+    seg = segment(vox, SegmentConfig(method=method), SizePrior.typical(), cancel=cancel)
+    node_instance = np.full(vox.n, -1, np.int64)
+    for inst in seg.instances:
+        node_instance[inst.nodes] = inst.id
+    instances = tuple(Instance(i.id, i.label, i.room, i.box_min, i.box_max,
+                               vox.points[i.nodes]) for i in seg.instances)
+    rooms = tuple(Room(r.id, infer_room_type(instances[k].label for k in r.instance_ids
+                                             if k < len(instances)),
+                       tuple((float(x), float(y)) for x, y in r.polygon))
+                  for r in seg.rooms)
+    check(cancel)
+    mesh = _labelled_mesh(scene, vox, node_instance, seg.plan)
+    notes = (*ls.notes, f"{len(instances)} instances ({method}), {len(rooms)} rooms "
+                        f"({', '.join(r.type for r in rooms) or 'none'}), mesh of "
+                        f"{mesh.n_faces} faces")
+    prepared = PreparedScene(scene.root, features, method, vox.points, vox.voxel_size,
+                             vox.labels, vox.label_names, node_instance, instances, rooms, mesh,
+                             notes)
+    save_prepared(prepared)
+    log.info("prepared %s: %s", scene.root, notes[-1])
+    return prepared
+
+
+def _labelled_mesh(scene, vox, node_instance: np.ndarray, plan) -> LabelledMesh:
+    """The field's seen iso-surface with per-vertex labels of the nearest labelled voxel."""
+    from scipy.spatial import cKDTree
+
+    from ..field import checkpoint_path, extract_mesh, frame_data_from_scene, load_checkpoint
+    from ..field.seen import seen_surface_mask
+
+    field, _ = load_checkpoint(checkpoint_path(scene.root), "cpu")
+    data = frame_data_from_scene(scene)
+    seen = seen_surface_mask(field.geometry, data) if data.depth is not None else None
+    part = extract_mesh(field, seen=seen)
+    verts = part.vertices
+    concept = np.full(len(verts), -1, np.int64)
+    instance = np.full(len(verts), -1, np.int64)
+    labelled = vox.labels >= 0
+    if len(verts) and labelled.any():
+        tree = cKDTree(vox.points[labelled])
+        dist, idx = tree.query(verts, distance_upper_bound=VERTEX_LABEL_RADIUS * vox.voxel_size)
+        near = np.isfinite(dist)
+        rows = np.flatnonzero(labelled)[idx[near]]
+        concept[near] = vox.labels[rows]
+        instance[near] = node_instance[rows]
+    room = (plan.room_at(verts[:, :2]).astype(np.int64) if plan is not None and len(verts)
+            else np.full(len(verts), -1, np.int64))
+    colors = np.clip(np.rint(part.colors * 255.0), 0, 255).astype(np.uint8)
+    return LabelledMesh(verts, part.faces, colors, concept, instance, room, vox.label_names)
+
+
+def describe_rooms(prepared: PreparedScene) -> str:
+    """One line per room: id, type and the labels of its instances."""
+    lines = []
+    for r in prepared.rooms:
+        labels = sorted(i.label for i in prepared.instances if i.room == r.id)
+        kind = r.type if r.type != GENERIC_ROOM else "room (type unknown)"
+        lines.append(f"room {r.id}: {kind}: {', '.join(labels) or 'no objects'}")
+    return "\n".join(lines)

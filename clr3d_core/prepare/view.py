@@ -1,0 +1,77 @@
+"""The executor's view of a prepared scene, with open-vocabulary concept matching.
+
+An instance of a prepared scene carries the vocabulary label its voxels were grounded to. The
+vocabulary of matching is the scene's label names and the default one
+(:func:`~clr3d_core.grounding.concepts.default_vocabulary`). A concept word of a question
+matches the instance when it *names* that label: the word is the label itself, or — for a word
+outside the vocabulary, such as a synonym never seen in training
+("couch", "fridge") — the label whose text embedding (MiniLM) is the most similar to the word's,
+provided the similarity is at least ``min_similarity``. A word inside the vocabulary names only
+itself, so "chair" never matches an armchair. Room types are matched the same way against the
+room types of the generator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from functools import lru_cache
+
+import numpy as np
+
+from ..reason.sceneview import Instance, Room, normalize_concept
+from .structures import PreparedScene
+
+
+
+class PreparedView:
+    """A :class:`~clr3d_core.reason.sceneview.SceneView` over a :class:`PreparedScene`.
+
+    embed : words -> (n, D) unit text embeddings; the MiniLM encoder when None.
+    """
+
+    def __init__(self, prepared: PreparedScene,
+                 embed: Callable[[Sequence[str]], np.ndarray] | None = None,
+                 min_similarity: float | None = None) -> None:
+        from ..datagen.catalog import ROOM_TYPES
+        from ..grounding.concepts import NAME_SIMILARITY, default_vocabulary
+
+        if embed is None:
+            from ..features.text import encode_texts as embed
+        self.prepared = prepared
+        self.min_similarity = NAME_SIMILARITY if min_similarity is None else float(min_similarity)
+        self._embed = embed
+        self._labels = tuple(dict.fromkeys(normalize_concept(w) for w in (
+            *prepared.label_names, *default_vocabulary())))
+        self._room_types = tuple(dict.fromkeys((*ROOM_TYPES, *(r.type for r in prepared.rooms))))
+        self.named_label = lru_cache(maxsize=4096)(self._named_label)
+        self.named_room_type = lru_cache(maxsize=256)(self._named_room_type)
+
+    def instances(self) -> Sequence[Instance]:
+        return self.prepared.instances
+
+    def rooms(self) -> Sequence[Room]:
+        return self.prepared.rooms or (Room(0, "room"),)
+
+    def _nearest(self, word: str, choices: tuple[str, ...]) -> str | None:
+        from ..grounding.concepts import nearest_label
+
+        if word in choices or not choices:
+            return word if word in choices else None
+        vecs = np.asarray(self._embed([word, *choices]), np.float32)
+        best = nearest_label(vecs[0], vecs[1:], self.min_similarity)
+        return choices[best] if best >= 0 else None
+
+    def _named_label(self, concept: str) -> str | None:
+        """The vocabulary label a concept word names, or None."""
+        return self._nearest(normalize_concept(concept), self._labels)
+
+    def _named_room_type(self, room_type: str) -> str | None:
+        return self._nearest(normalize_concept(room_type), self._room_types)
+
+    def matches(self, instance: Instance, concept: str) -> bool:
+        label = self.named_label(concept)
+        return label is not None and normalize_concept(instance.label) == label
+
+    def room_matches(self, room: Room, room_type: str) -> bool:
+        word = normalize_concept(room_type)
+        return room.type == word or room.type == self.named_room_type(word)

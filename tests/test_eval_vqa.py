@@ -1,0 +1,60 @@
+"""``clr3d eval``: the Table 1 layout on a tiny generated dataset."""
+
+import json
+
+import pytest
+
+from clr3d_core.cli import main as cli
+from clr3d_core.errors import InputError
+from clr3d_core.eval.vqa import COLUMNS, EvalConfig, evaluate_dataset, format_table
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("evalds") / "ds"
+    assert cli.main(["dataset", str(out), "--scenes", "4", "--level", "single-room", "--seed",
+                     "31", "--views", "6", "--size", "40x30"]) == 0
+    return out
+
+
+def test_oracle_instances_answer_everything_and_baselines_do_not(dataset):
+    rows = ("Q-type (rand.)", "Q-type (freq.)", "CLR3D w/ instance")
+    r = evaluate_dataset(dataset, EvalConfig(rows=rows))
+    assert set(r["rows"]) == set(rows)
+    assert all(set(cols) == set(COLUMNS) for cols in r["rows"].values())
+    # the generator and the executor agree, and the grammar parser reads every template
+    assert r["rows"]["CLR3D w/ instance"]["overall"] == 100.0
+    # bias control: the answer cannot be guessed from the question type
+    assert r["rows"]["Q-type (freq.)"]["overall"] < 60.0
+    assert r["n_questions"] == sum(r["questions_per_family"].values()) > 0
+    text = format_table(r)
+    assert "CLR3D w/ instance" in text and "overall" in text
+
+
+def test_scene_rows_prepare_each_scene_and_score_it(dataset):
+    r = evaluate_dataset(dataset, EvalConfig(rows=("CLR3D w/ semantic",), iterations=0))
+    acc = r["rows"]["CLR3D w/ semantic"]["overall"]
+    assert 0.0 <= acc <= 100.0
+    assert set(r["per_scene"]) and all("CLR3D w/ semantic" in v for v in r["per_scene"].values())
+    for sid in r["per_scene"]:
+        assert (dataset / "scenes" / sid / ".clr3d" / "prepared" / "semantic").is_dir()
+
+
+def test_eval_command_json_and_refusals(dataset, tmp_path, capsys):
+    out = tmp_path / "table.json"
+    rc = cli.main(["eval", str(dataset), "--rows", "Q-type (freq.),CLR3D w/ instance",
+                   "--out", str(out), "--json"])
+    r = json.loads(capsys.readouterr().out)
+    assert rc == 0 and json.loads(out.read_text())["rows"] == r["rows"]
+    assert set(r["rows"]["Q-type (freq.)"]) == set(COLUMNS)
+    rc = cli.main(["eval", str(dataset), "--rows", "Q-type (freq.)", "--out", str(out)])
+    assert rc == 2 and "already exists" in capsys.readouterr().err
+    rc = cli.main(["eval", str(dataset), "--rows", "nonsense"])
+    assert rc == 2 and "unknown Table 1 rows" in capsys.readouterr().err
+    rc = cli.main(["eval", str(tmp_path)])
+    assert rc == 2 and "splits.json" in capsys.readouterr().err
+
+
+def test_a_split_without_questions_is_refused(dataset):
+    with pytest.raises(InputError, match="no split"):
+        evaluate_dataset(dataset, EvalConfig(split="nosuchsplit", rows=("Q-type (freq.)",)))
