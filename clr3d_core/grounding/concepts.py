@@ -8,8 +8,9 @@ is ``softmax_k(f . t_k / T)`` at the concept, over the concept and its competito
 labels whose text is nearly the same as the concept's (cosine >= ``same_concept_similarity``)
 are the same concept and do not compete with it; so is, for a word outside the vocabulary, the
 label whose text is the most similar to it (:func:`nearest_label`: a typed "couch" names the
-label "sofa", "dining table" names "table") when that similarity reaches ``name_similarity``.
-A word never seen in training is thus grounded through its text embedding alone.
+label "sofa", "dining table" names "table") when that similarity reaches ``name_similarity``;
+the concept's logit is then the higher of its own text's and the named label's. A word never
+seen in training is thus grounded through its text embedding alone.
 
 FILTER(concept) returns the voxels where the concept has the highest probability and that
 probability is at least ``threshold``.
@@ -138,22 +139,33 @@ class Grounder:
         self._exp_total = self._exp.sum(1)
         self._nonzero = np.abs(feats).sum(1) > 0
 
-    def _concept(self, concept: str) -> tuple[str, np.ndarray, np.ndarray]:
-        """The normalised word, its (D,) text embedding and the (K,) bool "same concept" mask."""
+    def _concept(self, concept: str) -> tuple[str, np.ndarray, np.ndarray, int]:
+        """The normalised word, its (D,) text embedding, the (K,) bool "same concept" mask and
+        the vocabulary label the word names (-1: none, or the word is a label itself)."""
         from ..features.text import normalise_text
 
         word = normalise_text(concept)
         t = np.asarray(self.embed([word]), np.float32).reshape(-1)
         same = self.text @ t >= self.cfg.same_concept_similarity
         same |= np.array([v == word for v in self.vocabulary])
+        named = -1
         if word not in self.vocabulary:
             named = nearest_label(t, self.text, self.cfg.name_similarity)
             if named >= 0:
                 same[named] = True
-        return word, t, same
+        return word, t, same, named
 
-    def _probability(self, feats: np.ndarray, rival_logits: np.ndarray, t: np.ndarray):
+    def _own_logits(self, feats: np.ndarray, t: np.ndarray, named: int) -> np.ndarray:
+        """(n,) logit of the concept: its own text's, or the named label's when higher (a
+        feature trained on "sofa" answers "couch" through the label it names)."""
         own = feats @ t / np.float32(self.cfg.temperature)
+        if named >= 0:
+            own = np.maximum(own, feats @ self.text[named] / np.float32(self.cfg.temperature))
+        return own
+
+    def _probability(self, feats: np.ndarray, rival_logits: np.ndarray, t: np.ndarray,
+                     named: int):
+        own = self._own_logits(feats, t, named)
         best_rival = rival_logits.max(1) if rival_logits.shape[1] else np.full(len(own), -np.inf)
         top = np.maximum(own, best_rival)
         denom = np.exp(own - top) + np.exp(rival_logits - top[:, None]).sum(1)
@@ -162,15 +174,15 @@ class Grounder:
     def probability(self, concept: str, features: np.ndarray) -> np.ndarray:
         """(n,) float32 probability of ``concept`` for other (n, D) features (e.g. looked up
         for the pixels of a camera)."""
-        _, t, same = self._concept(concept)
+        _, t, same, named = self._concept(concept)
         f = np.asarray(features, np.float32)
         rival = f @ self.text[~same].T / np.float32(self.cfg.temperature)
-        return self._probability(f, rival, t)[0]
+        return self._probability(f, rival, t, named)[0]
 
     def ground(self, concept: str) -> ConceptScores:
         """Per-voxel probability of ``concept`` against the vocabulary, and FILTER's voxels."""
-        word, t, same = self._concept(concept)
-        own = (self.features @ t / np.float32(self.cfg.temperature)).astype(np.float64)
+        word, t, same, named = self._concept(concept)
+        own = self._own_logits(self.features, t, named).astype(np.float64)
         rival_mass = np.maximum(self._exp_total - self._exp[:, same].sum(1), 0.0)
         rival_max = self._max.copy()
         redo = same[self._argmax]  # rows whose best label is the concept itself: find the rival
