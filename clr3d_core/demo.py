@@ -66,10 +66,11 @@ def _pick_questions(questions: list, per_family: int) -> list:
     picked = []
     for family in range(4):
         pool = [q for q in questions if q.family == family]
-        seen: set[str] = set()
-        first = [q for q in pool if not (q.template in seen or seen.add(q.template))]
-        rest = [q for q in pool if q not in first]
-        picked += (first + rest)[:per_family]
+        firsts: dict[str, int] = {}
+        for k, q in enumerate(pool):
+            firsts.setdefault(q.template, k)
+        order = sorted(range(len(pool)), key=lambda k: (firsts[pool[k].template] != k, k))
+        picked += [pool[k] for k in order[:per_family]]
     return picked
 
 
