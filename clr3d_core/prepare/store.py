@@ -25,7 +25,7 @@ from .structures import LabelledMesh, PreparedScene
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 FEATURES = ("lseg", "semantic")
 _ARRAYS = ("points", "labels", "node_instance", "mesh_vertices", "mesh_faces", "mesh_colors",
            "mesh_concept", "mesh_instance", "mesh_room")

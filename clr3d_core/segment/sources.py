@@ -174,7 +174,7 @@ class LsegLabelMaps(OneHotMaps):
 
 
 def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None,
-                 voxel_size: float | None = None, stride: int = 2, device: str = "cpu",
+                 voxel_size: float | None = None, stride: int = 1, device: str = "cpu",
                  features: str = "semantic", progress: Progress | None = None,
                  cancel: CancelToken | None = None) -> LabelledScene:
     """The ``field`` source (see the module docstring).
