@@ -30,7 +30,8 @@ import numpy as np
 from ..errors import InputError
 from ..jobs import CancelToken, Progress, check, report
 from ..options import option
-from .seq2seq_model import load_state, optimiser_step, read_model_files, save_model_files
+from .seq2seq_model import (BestWeights, load_state, optimiser_step, read_model_files,
+                            save_model_files)
 from .seq2seq_tokens import Vocabulary, question_tokens
 
 log = logging.getLogger(__name__)
@@ -216,8 +217,6 @@ def train_qa_lstm(train, cfg: QATrainConfig | None = None, val=(),
 
     Returns the model and its training figures.
     """
-    import copy
-
     import torch
 
     cfg = cfg or QATrainConfig()
@@ -239,7 +238,7 @@ def train_qa_lstm(train, cfg: QATrainConfig | None = None, val=(),
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     steps_per_epoch = math.ceil(len(train) / cfg.batch_size)
     total, step, history, stopped = cfg.epochs * steps_per_epoch, 0, [], ""
-    best: tuple[float, Any, int] = (-1.0, None, 0)
+    best = BestWeights()
     for epoch in range(cfg.epochs):
         net.train()
         order = rng.permutation(len(train))
@@ -264,18 +263,16 @@ def train_qa_lstm(train, cfg: QATrainConfig | None = None, val=(),
             pred = model.predict_many([q.question for q in val])
             acc = 100.0 * float(np.mean([p == q.answer for p, q in zip(pred, val)]))
             entry["val_accuracy"] = round(acc, 2)
-            if acc > best[0]:
-                best = (acc, copy.deepcopy(net.state_dict()), epoch + 1)
+            best.offer(acc, net, epoch + 1)
         history.append(entry)
         log.info("epoch %d: %s", epoch + 1, entry)
         if stopped:
             break
-    if best[1] is not None:
-        net.load_state_dict(best[1])
+    best.restore(net)
     net.eval()
     figures = {"train_questions": len(train), "answers": len(answers),
                "vocabulary": len(vocab), "steps": step, "epochs_run": len(history),
-               "best_epoch": best[2] or len(history), "history": history,
+               "best_epoch": best.best_epoch(len(history)), "history": history,
                "train_seconds": round(time.perf_counter() - t0, 1),
                "parameters": int(sum(p.numel() for p in net.parameters())),
                "stopped": stopped or "epochs", "train_config": asdict(cfg)}

@@ -289,6 +289,31 @@ def greedy_decode(net, sources: list[list[int]], max_tokens: int
 
 # --- weights files -----------------------------------------------------------------------------
 
+class BestWeights:
+    """A copy of the weights of the best-scoring epoch so far, put back by :meth:`restore`."""
+
+    def __init__(self) -> None:
+        self.score = float("-inf")
+        self.state: dict | None = None
+        self.epoch = 0
+
+    def offer(self, score: float, net, epoch: int) -> None:
+        """Keep ``net``'s weights if ``score`` beats every earlier one (``epoch`` from 1)."""
+        import copy
+
+        if score > self.score:
+            self.score, self.state, self.epoch = score, copy.deepcopy(net.state_dict()), epoch
+
+    def restore(self, net) -> None:
+        """Load the kept weights into ``net`` (nothing when none was offered)."""
+        if self.state is not None:
+            net.load_state_dict(self.state)
+
+    def best_epoch(self, epochs_run: int) -> int:
+        """The kept epoch, or the last one when none was offered."""
+        return self.epoch or epochs_run
+
+
 def optimiser_step(net, opt, loss, max_grad_norm: float = 1.0) -> float:
     """One optimiser step on ``loss`` (gradients clipped to ``max_grad_norm``); its value."""
     import torch

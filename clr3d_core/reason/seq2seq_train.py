@@ -40,7 +40,7 @@ from ..options import option
 from .lexicon import pluralize, singularize
 from .program import Program, ProgramError, Step
 from .seq2seq import Seq2SeqParser
-from .seq2seq_model import TOKEN_ID, Seq2SeqConfig, optimiser_step
+from .seq2seq_model import TOKEN_ID, BestWeights, Seq2SeqConfig, optimiser_step
 from .seq2seq_tokens import (BOS, EOS, STRUCTURAL_TOKENS, UNK, Vocabulary, copy_matches,
                              program_tokens, question_tokens)
 
@@ -343,8 +343,6 @@ def train_parser(train_pairs: Sequence[tuple[str, Program]], cfg: TrainConfig | 
     ------
     InputError : no pair whose concept words can be copied from its question.
     """
-    import copy
-
     import torch
 
     cfg = cfg or TrainConfig()
@@ -370,7 +368,7 @@ def train_parser(train_pairs: Sequence[tuple[str, Program]], cfg: TrainConfig | 
     steps_per_epoch = math.ceil(len(copyable) / cfg.batch_size)
     total = cfg.epochs * steps_per_epoch
     step, losses, history = 0, [], []
-    best = (-1.0, None, 0)
+    best = BestWeights()
     stopped = ""
     for epoch in range(cfg.epochs):
         net.train()
@@ -404,20 +402,18 @@ def train_parser(train_pairs: Sequence[tuple[str, Program]], cfg: TrainConfig | 
             net.eval()
             acc = exact_accuracy(parser, val_pairs)["overall"]
             entry["val_exact"] = acc
-            if acc > best[0]:
-                best = (acc, copy.deepcopy(net.state_dict()), epoch + 1)
+            best.offer(acc, net, epoch + 1)
         history.append(entry)
         log.info("epoch %d: %s", epoch + 1, entry)
         if stopped:
             break
-    if best[1] is not None:
-        net.load_state_dict(best[1])
+    best.restore(net)
     net.eval()
     figures = {
         "train_pairs": len(copyable), "skipped_pairs": len(pairs) - len(copyable),
         "source_vocabulary": len(vocab), "steps": step, "epochs_run": len(history),
         "final_loss": round(losses[-1], 4), "history": history,
-        "best_epoch": best[2] or len(history), "train_seconds": round(time.perf_counter() - t0, 1),
+        "best_epoch": best.best_epoch(len(history)), "train_seconds": round(time.perf_counter() - t0, 1),
         "parameters": int(sum(p.numel() for p in net.parameters())),
         "stopped": stopped or "epochs", "train_config": asdict(cfg)}
     return TrainResult(parser, figures)
