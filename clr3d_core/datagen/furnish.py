@@ -23,6 +23,7 @@ Rules:
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 
 import numpy as np
 
@@ -390,113 +391,92 @@ def _decorate(room: RoomPlacer, first: int) -> None:
                 room.put_on(i, str(rng.choice(_small_names(room))), kinds=("top",))
 
 
+def _counters(room: RoomPlacer) -> None:
+    """A run of counters with a refrigerator, else a single counter."""
+    if not _counter_run(room):
+        _wall_piece(room, "counter")
+
+
+def _dresser(room: RoomPlacer) -> None:
+    """A dresser with up to two of the room's small objects on it."""
+    _wall_piece(room, "dresser", (0, 2), _small_names(room))
+
+
+def _wall(name: str) -> Callable[[RoomPlacer], object]:
+    return lambda room: _wall_piece(room, name)
+
+
+def _floor(name: str) -> Callable[[RoomPlacer], object]:
+    return lambda room: _floor_piece(room, name)
+
+
+def _tables(chairs: tuple[int, int]) -> Callable[[RoomPlacer], object]:
+    return lambda room: _table_group(room, "table", chairs)
+
+
+def _hang(name: str, heights: tuple[float, float]) -> Callable[[RoomPlacer], object]:
+    return lambda room: room.hang(name, heights)
+
+
+_PICTURE = _hang("picture", (1.3, 1.7))
+_CLOCK = _hang("clock", (1.7, 2.0))
+
+Step = tuple[str, object, Callable[[RoomPlacer], object]]
+"""One line of a room program: ``("once", None, act)``; ``("maybe", p, act)``: act with
+probability ``p`` times the furniture density; ``("count", (lo, hi), act)``: act
+``_count(lo, hi)`` times. Steps run in order and draw from the room's generator in that order."""
+
+PROGRAMS: dict[str, tuple[Step, ...]] = {
+    "bedroom": (
+        ("once", None, _bed_group), ("maybe", 0.6, _wall("wardrobe")), ("maybe", 0.6, _dresser),
+        ("maybe", 0.35, _desk_group), ("maybe", 0.35, _wall("bookshelf")),
+        ("maybe", 0.25, _tv_on_stand), ("maybe", 0.4, _floor("plant")),
+        ("maybe", 0.3, _floor("chair")), ("count", (0, 2), _PICTURE),
+        ("maybe", 0.5, _hang("mirror", (1.2, 1.5)))),
+    "living room": (
+        ("once", None, _sofa_group), ("maybe", 0.6, _wall("bookshelf")),
+        ("maybe", 0.4, _wall("cabinet")), ("count", (0, 2), _floor("chair")),
+        ("count", (0, 2), _floor("plant")), ("maybe", 0.4, _floor("floor lamp")),
+        ("maybe", 0.3, _tables((2, 4))), ("count", (1, 3), _PICTURE), ("maybe", 0.4, _CLOCK)),
+    "kitchen": (
+        ("once", None, _counters), ("maybe", 0.6, _tables((1, 4))),
+        ("maybe", 0.4, _wall("cabinet")), ("maybe", 0.5, _floor("trash can")),
+        ("maybe", 0.3, _floor("plant")), ("maybe", 0.4, _CLOCK)),
+    "bathroom": (
+        ("once", None, _wall("toilet")), ("once", None, _wall("sink")),
+        ("maybe", 0.5, _wall("bathtub")), ("maybe", 0.5, _wall("washing machine")),
+        ("maybe", 0.7, _hang("mirror", (1.3, 1.6))), ("maybe", 0.4, _wall("cabinet")),
+        ("maybe", 0.5, _floor("trash can")), ("maybe", 0.3, _floor("plant"))),
+    "office": (
+        ("once", None, _desk_group), ("maybe", 0.4, _desk_group),
+        ("once", None, _wall("bookshelf")), ("maybe", 0.5, _wall("cabinet")),
+        ("maybe", 0.5, _floor("plant")), ("maybe", 0.5, _floor("trash can")),
+        ("maybe", 0.3, _sofa_group), ("count", (0, 2), _PICTURE), ("maybe", 0.5, _CLOCK)),
+    "dining room": (
+        ("once", None, _tables((4, 6))), ("maybe", 0.3, _tables((1, 3))),
+        ("maybe", 0.6, _wall("cabinet")), ("maybe", 0.4, _wall("dresser")),
+        ("count", (0, 2), _floor("plant")), ("count", (1, 2), _PICTURE),
+        ("maybe", 0.4, _CLOCK)),
+}
+"""The furniture of each room type, most important first, then wall hangings."""
+
+
 def _program(room: RoomPlacer) -> None:
-    """The furniture of ``room.type``, most important first, then wall hangings and a final
-    round of small objects."""
+    """Run ``PROGRAMS[room.type]``, then a final round of small objects."""
+    steps = PROGRAMS.get(room.type)
+    if steps is None:
+        raise SceneError(f"no furniture program for room type {room.type!r}")
     rng, dens = room.rng, room.cfg.furniture_density
     first = len(room.placed)
-    small = _small_names(room)
-
-    def maybe(p: float) -> bool:
-        return rng.random() < min(1.0, p * dens)
-
-    def pictures(lo: int, hi: int) -> None:
-        for _ in range(_count(rng, lo, hi, dens)):
-            room.hang("picture", (1.3, 1.7))
-
-    t = room.type
-    if t == "bedroom":
-        _bed_group(room)
-        if maybe(0.6):
-            _wall_piece(room, "wardrobe")
-        if maybe(0.6):
-            _wall_piece(room, "dresser", (0, 2), small)
-        if maybe(0.35):
-            _desk_group(room)
-        if maybe(0.35):
-            _wall_piece(room, "bookshelf")
-        if maybe(0.25):
-            _tv_on_stand(room)
-        if maybe(0.4):
-            _floor_piece(room, "plant")
-        if maybe(0.3):
-            _floor_piece(room, "chair")
-        pictures(0, 2)
-        if maybe(0.5):
-            room.hang("mirror", (1.2, 1.5))
-    elif t == "living room":
-        _sofa_group(room)
-        if maybe(0.6):
-            _wall_piece(room, "bookshelf")
-        if maybe(0.4):
-            _wall_piece(room, "cabinet")
-        for _ in range(_count(rng, 0, 2, dens)):
-            _floor_piece(room, "chair")
-        for _ in range(_count(rng, 0, 2, dens)):
-            _floor_piece(room, "plant")
-        if maybe(0.4):
-            _floor_piece(room, "floor lamp")
-        if maybe(0.3):
-            _table_group(room, "table", (2, 4))
-        pictures(1, 3)
-        if maybe(0.4):
-            room.hang("clock", (1.7, 2.0))
-    elif t == "kitchen":
-        if not _counter_run(room):
-            _wall_piece(room, "counter")
-        if maybe(0.6):
-            _table_group(room, "table", (1, 4))
-        if maybe(0.4):
-            _wall_piece(room, "cabinet")
-        if maybe(0.5):
-            _floor_piece(room, "trash can")
-        if maybe(0.3):
-            _floor_piece(room, "plant")
-        if maybe(0.4):
-            room.hang("clock", (1.7, 2.0))
-    elif t == "bathroom":
-        for name in ("toilet", "sink", "bathtub", "washing machine"):
-            if name in ("toilet", "sink") or maybe(0.5):
-                _wall_piece(room, name)
-        if maybe(0.7):
-            room.hang("mirror", (1.3, 1.6))
-        if maybe(0.4):
-            _wall_piece(room, "cabinet")
-        if maybe(0.5):
-            _floor_piece(room, "trash can")
-        if maybe(0.3):
-            _floor_piece(room, "plant")
-    elif t == "office":
-        _desk_group(room)
-        if maybe(0.4):
-            _desk_group(room)
-        _wall_piece(room, "bookshelf")
-        if maybe(0.5):
-            _wall_piece(room, "cabinet")
-        if maybe(0.5):
-            _floor_piece(room, "plant")
-        if maybe(0.5):
-            _floor_piece(room, "trash can")
-        if maybe(0.3):
-            _sofa_group(room)
-        pictures(0, 2)
-        if maybe(0.5):
-            room.hang("clock", (1.7, 2.0))
-    elif t == "dining room":
-        _table_group(room, "table", (4, 6))
-        if maybe(0.3):
-            _table_group(room, "table", (1, 3))
-        if maybe(0.6):
-            _wall_piece(room, "cabinet")
-        if maybe(0.4):
-            _wall_piece(room, "dresser")
-        for _ in range(_count(rng, 0, 2, dens)):
-            _floor_piece(room, "plant")
-        pictures(1, 2)
-        if maybe(0.4):
-            room.hang("clock", (1.7, 2.0))
-    else:
-        raise SceneError(f"no furniture program for room type {t!r}")
+    for mode, amount, act in steps:
+        if mode == "once":
+            act(room)
+        elif mode == "maybe":
+            if rng.random() < min(1.0, amount * dens):
+                act(room)
+        else:
+            for _ in range(_count(rng, amount[0], amount[1], dens)):
+                act(room)
     _decorate(room, first)
 
 
