@@ -3,6 +3,7 @@
 import json
 
 import pytest
+import torch
 
 from clr3d_core.cli.main import main
 from field_scene import one_torch_thread
@@ -55,6 +56,9 @@ def test_fit_refuses_bad_input(tmp_path, scene, capsys):
     assert main(["fit", str(tmp_path / "missing")]) == 2
     assert main(["fit", str(scene), "--holdout", "1"]) == 2
     assert "holdout" in capsys.readouterr().err
+    if not torch.cuda.is_available():
+        assert main(["fit", str(scene), "--device", "cuda", "--iterations", "1"]) == 2
+        assert "no CUDA GPU" in capsys.readouterr().err
 
 
 def test_bench_fit_reports_field_and_tsdf(scene, capsys, tmp_path):
@@ -70,3 +74,13 @@ def test_bench_fit_reports_field_and_tsdf(scene, capsys, tmp_path):
                                 "chamfer_field_over_tsdf"}
     assert json.loads(out.read_text())["field"]["steps"] == 2
     assert main(["bench", "fit", str(scene), "--out", str(out)]) == 2  # never overwrites
+
+
+def test_bench_fuse_reports_time_and_memory(scene, capsys):
+    assert main(["bench", "fuse", str(scene), "--dim", "16", "--map-size", "8", "--threads", "1",
+                 "--json"]) == 0
+    r = _json(capsys)
+    assert r["benchmark"] == "fuse" and r["dim"] == 16 and r["frames"] == 16
+    assert 0 < r["fused_voxels"] <= r["occupied_voxels"]
+    assert r["seconds"] >= 0 and r["peak_rss_mb"] > 0
+    assert main(["bench", "fuse", str(scene), "--dim", "0"]) == 2

@@ -51,8 +51,10 @@ def test_one_hot_labels_fuse_to_the_ground_truth_labels(scene):
 def test_weighted_mean_is_the_l2_minimiser(scene):
     """Perturbing the fused features can only raise the L2 alignment loss."""
     from clr3d_core.features.fusion import _frame_samples
+    from clr3d_core.field.density_volume import DensityVolume
 
     data, onehot, _, field = scene
+    volume = DensityVolume(field)
     sub = data.subset(range(6))
     maps = np.random.default_rng(0).normal(size=(6, 12, 12, 5)).astype(np.float32)
     grid = fuse_features(field, sub, maps, CFG, min_weight=0.0)  # the exact L2 loss below
@@ -64,7 +66,7 @@ def test_weighted_mean_is_the_l2_minimiser(scene):
         for i in range(sub.n):
             fmap = torch.from_numpy(maps[i]).reshape(-1, 5)
             with torch.no_grad():
-                for ray, slot, w in _frame_samples(field, sub, i, (12, 12), slot_of, CFG, None,
+                for ray, slot, w in _frame_samples(volume, sub, i, (12, 12), slot_of, CFG, None,
                                                    4096):
                     total += float((w[:, None] * (feats[slot] - fmap[ray]) ** 2).sum())
         return total

@@ -98,7 +98,8 @@ def test_balance_answers_caps_a_question_text_with_one_dominant_answer():
                  for i in range(8)]
     mixed = [Question("Is the bed large?", base.program, a, 0, "is_large", f"s{i}")
              for i, a in enumerate(["yes"] * 6 + ["no"] * 2)]
-    once = [Question("Is the sofa large?", base.program, "yes", 0, "is_large", "s0")]
+    # (another template, so that the per-template cap does not touch the bed's answers)
+    once = [Question("Is the sofa large?", base.program, "yes", 0, "is_small", "s0")]
     kept = balance_answers(always_no + mixed + once, 0, max_ratio=1.0)
     texts = [q.question for q in kept]
     assert texts.count("Is the cup large?") == 0   # recurs with one answer only: dropped

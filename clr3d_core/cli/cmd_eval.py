@@ -2,7 +2,9 @@
 
 Every scene of the split is prepared first when needed (field fitted with the ``fast`` preset,
 pixel features fused, instances and rooms segmented; cached in the scene folder), so a first run
-on a dataset takes minutes per scene and later runs seconds.
+on a dataset takes minutes per scene and later runs seconds. ``--bias`` prints instead, per
+template of the split, the answer entropy and what the question-only baselines get right
+(:func:`~clr3d_core.eval.vqa.bias_report`; no scene is prepared).
 """
 
 from __future__ import annotations
@@ -36,6 +38,10 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", default="fast", help="field preset for scenes without a field")
     p.add_argument("--iterations", type=int, default=None, metavar="N",
                    help="override the preset's optimisation steps when fitting")
+    p.add_argument("--bias", action="store_true",
+                   help="instead of Table 1, print per template of the split its answer "
+                        "entropy, most frequent answer and what the question-only baselines "
+                        "get right (no scene is prepared)")
     p.add_argument("--out", default=None, metavar="JSON",
                    help="also write the result here (refused if it exists)")
 
@@ -49,6 +55,13 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
 
     if args.out and Path(args.out).exists():
         raise OutputExistsError("already exists; choose another --out", args.out)
+    if args.bias:
+        from ..eval.vqa import bias_report
+
+        result = bias_report(args.dataset, args.split, args.unseen)
+        if args.out:
+            write_json(args.out, result)
+        return result
     rows = tuple(r.strip() for r in args.rows.split(",") if r.strip())
     cfg = EvalConfig(split=args.split, features=args.features, parser=args.parser,
                      relations=args.relations, rows=rows, unseen=args.unseen,
@@ -62,9 +75,9 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _describe(r: dict[str, Any]) -> str:
-    from ..eval.vqa import format_table
+    from ..eval.vqa import format_bias, format_table
 
-    return format_table(r)
+    return format_bias(r) if "templates" in r else format_table(r)
 
 
 COMMAND = Command(name="eval", help="question-answering accuracy on a dataset split, per "

@@ -8,6 +8,9 @@ from typing import Any
 from ..datagen.config import LEVELS
 from .command import Command, ProgressBar
 
+DEFAULT_SURFACE_DETAIL = 0.3
+"""Contrast of ``--surface-detail`` given without a value."""
+
 
 def add_scene_arguments(p: argparse.ArgumentParser, views_help: str) -> None:
     """Options shared by ``generate`` and ``dataset``."""
@@ -20,16 +23,29 @@ def add_scene_arguments(p: argparse.ArgumentParser, views_help: str) -> None:
     p.add_argument("--no-questions", action="store_true",
                    help="do not write questions.json (templated questions answered on the "
                         "ground truth)")
+    p.add_argument("--surface-detail", type=float, nargs="?", const=DEFAULT_SURFACE_DETAIL,
+                   default=0.0, metavar="AMOUNT",
+                   help="add fine solid-noise surface detail (plaster, grain) to the albedo, as "
+                        "real captures have and flat renders lack (structure from motion needs "
+                        f"it); AMOUNT is its contrast in [0, 1] (default {DEFAULT_SURFACE_DETAIL} "
+                        "when the flag is given; off without it)")
 
 
 def scene_config(args: argparse.Namespace, seed: int | None = None, preview: bool = False):
     """The :class:`GenerateConfig` the shared options describe."""
     from ..datagen.generate import GenerateConfig, parse_size
 
+    from ..datagen.raycast import ShadingConfig
+
     w, h = parse_size(args.size)
-    return GenerateConfig(level=args.level, seed=args.seed if seed is None else seed,
-                          views=args.views, width=w, height=h, preview=preview,
-                          questions=not args.no_questions)
+    seed = args.seed if seed is None else seed
+    shading = ShadingConfig()
+    if args.surface_detail:
+        # the noise is seeded by the scene seed (in a dataset: the base seed; each scene's own
+        # geometry still gives it its own pattern)
+        shading = ShadingConfig(surface_detail=args.surface_detail, surface_detail_seed=seed)
+    return GenerateConfig(level=args.level, seed=seed, views=args.views, width=w, height=h,
+                          preview=preview, questions=not args.no_questions, shading=shading)
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:

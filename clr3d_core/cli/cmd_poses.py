@@ -15,7 +15,7 @@ from .command import Command, ProgressBar
 
 def add_poses_options(parser: argparse.ArgumentParser) -> None:
     """The options of ``clr3d poses`` that ``clr3d bench poses`` shares."""
-    from ..poses.config import MATCHERS, PRESETS, SCALE_SOURCES
+    from ..poses.config import MATCHERS, PRESETS, SCALE_SOURCES, PosesConfig
 
     parser.add_argument("--matcher", choices=MATCHERS, default="auto",
                         help="exhaustive (every pair; small sets), sequential (neighbours in "
@@ -32,6 +32,13 @@ def add_poses_options(parser: argparse.ArgumentParser) -> None:
                         help="metres per reconstruction unit (when nothing else gives scale)")
     parser.add_argument("--threads", type=int, default=-1, metavar="N",
                         help="threads for COLMAP (default: all cores)")
+    parser.add_argument("--no-align-walls", action="store_true",
+                        help="keep the reconstruction's own turn about z (default: turn the "
+                             "walls onto the x and y axes)")
+    parser.add_argument("--max-mapping-seconds", type=float, default=None, metavar="S",
+                        help="time budget of all mapping attempts together (default "
+                             f"{PosesConfig().max_mapping_seconds:g}; 0: no limit, so that a "
+                             "loaded machine registers as many images as an idle one)")
 
 
 def config_from_args(args: argparse.Namespace):
@@ -41,8 +48,15 @@ def config_from_args(args: argparse.Namespace):
 
     if args.threads == 0 or args.threads < -1:
         raise InputError(f"--threads must be >= 1 (or -1 for all cores), got {args.threads}")
+    changes = {"align_walls": not args.no_align_walls}
+    if args.max_mapping_seconds is not None:
+        if args.max_mapping_seconds < 0:
+            raise InputError(f"--max-mapping-seconds must be >= 0 (0: no limit), got "
+                             f"{args.max_mapping_seconds}")
+        changes["max_mapping_seconds"] = args.max_mapping_seconds
     return preset(args.preset, matcher=args.matcher, scale_source=args.scale_source,
-                  camera_height=args.camera_height, scale=args.scale, num_threads=args.threads)
+                  camera_height=args.camera_height, scale=args.scale, num_threads=args.threads,
+                  **changes)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -65,7 +79,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 def describe(r: dict[str, Any]) -> str:
     lines = [f"registered {r['registered']} of {r['total']} images in {r['seconds']} s "
              f"({r['matcher']} matching), reprojection error {r['reprojection_error_px']} px",
-             f"  up from {r['up_source']}; scale from {r['scale_source']} "
+             f"  up from {r['up_source']}; walls turned by {r['wall_yaw_deg']} deg onto x/y; "
+             f"scale from {r['scale_source']} "
              f"({r['metres_per_unit']:.4g} m per unit)"]
     if r["unregistered"]:
         shown = ", ".join(r["unregistered"][:20])

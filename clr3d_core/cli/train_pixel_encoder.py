@@ -22,6 +22,9 @@ def add_parsers(sub) -> None:
     q.add_argument("--out", default="lseg_pixel_encoder.pt",
                    help="weights file (.pt); its config goes to the .json beside it "
                         "(default: %(default)s)")
+    q.add_argument("--extra", action="append", default=[], metavar="DATASET",
+                   help="a further dataset folder trained on in full (all its splits; its scenes "
+                        "must not be held-out scenes of DATASET); repeatable")
     q.add_argument("--iterations", type=int, default=1500, help="optimiser steps")
     q.add_argument("--batch-size", type=int, default=6, help="crops per step")
     q.add_argument("--crop", type=int, default=112, help="side of a training crop in pixels")
@@ -106,7 +109,8 @@ def _run_pixel_encoder(args: argparse.Namespace) -> dict[str, Any]:
                       weight_decay=args.weight_decay, object_crops=args.object_crops,
                       loss_stride=args.loss_stride, seed=args.seed, max_minutes=args.max_minutes,
                       threads=args.threads, eval_split=args.eval_split,
-                      eval_every=args.eval_every, init_weights=args.init)
+                      eval_every=args.eval_every, init_weights=args.init,
+                      extra_datasets=tuple(args.extra))
     with ProgressBar("training") as bar:
         result = train_pixel_encoder(args.datasets, cfg, progress=bar)
     weights, meta = result.encoder.save(out, overwrite=args.force)

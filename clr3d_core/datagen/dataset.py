@@ -113,13 +113,9 @@ def _frame_count(scene: Path) -> int:
 SPLITS_JSON = "splits.json"
 
 
-def dataset_scene_dirs(dataset: str | Path, splits: Sequence[str]) -> list[Path]:
-    """Scene folders of ``splits`` of a dataset (in the order of ``splits.json``).
-
-    Scene ids are joined to ``DATASET/scenes`` lexically (a scene folder may be a symbolic link
-    to a scene elsewhere). Raises InputError naming ``splits.json`` if it is missing or
-    malformed, a split is unknown, or a scene id would leave ``DATASET/scenes``.
-    """
+def read_splits(dataset: str | Path) -> dict[str, list]:
+    """Split name -> scene ids of a dataset folder's ``splits.json``; InputError naming the file
+    when it is missing or malformed."""
     root = Path(dataset)
     path = root / SPLITS_JSON
     if not path.is_file():
@@ -131,6 +127,20 @@ def dataset_scene_dirs(dataset: str | Path, splits: Sequence[str]) -> list[Path]
         raise InputError(f"unreadable splits file ({exc})", path) from exc
     if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
         raise InputError("splits.json must map split names to lists of scene ids", path)
+    return data
+
+
+def dataset_scene_dirs(dataset: str | Path, splits: Sequence[str]) -> list[Path]:
+    """Scene folders of ``splits`` of a dataset (in the order of ``splits.json``).
+
+    Scene ids are joined to ``DATASET/scenes`` lexically (a scene folder may be a symbolic link
+    to a scene elsewhere). Raises InputError naming ``splits.json`` if it is missing or
+    malformed (:func:`read_splits`), a split is unknown, or a scene id would leave
+    ``DATASET/scenes``.
+    """
+    root = Path(dataset)
+    path = root / SPLITS_JSON
+    data = read_splits(root)
     scenes_root = Path(os.path.normpath(root.absolute() / "scenes"))
     out = []
     for split in splits:

@@ -7,8 +7,21 @@ margin** (every relation decision, comparative and superlative clear by
 ``QuestionConfig.margin_m``, or ``contact_margin_m`` for contact relations; references to "the
 X" unique), and keeps, per template, a set whose answers are as flat as the scene allows
 (rejection sampling: candidates are grouped by answer and taken round-robin).
-:func:`balance_answers` flattens the answer distribution of each template over a whole dataset;
-:func:`answer_entropy` measures it and :func:`log_answer_entropy` logs it.
+
+Bias control (what a model that reads the question but not the scene can guess):
+
+* two-way templates (yes/no, or one of two named objects: :func:`is_two_way`) keep
+  ``binary_per_template`` questions per scene where their family also has open-answer questions
+  (counting, "what is ...", superlatives), so that fewer questions are 50 % guesses;
+* "Is there a cup on top of the table?" asks, in about half the cases, about a *foil*: a label
+  that holds the relation elsewhere in the scene but not here
+  (:meth:`~clr3d_core.datagen.templates.Slots.foil_label`), so that "yes" and "no" questions
+  name the same kinds of objects; size comparisons name objects of similar sizes;
+* :func:`balance_answers` flattens the answers over a whole dataset per question text, per
+  template, and per template and concept word in its place.
+
+:func:`answer_entropy` measures the result and :func:`log_answer_entropy` logs it; ``clr3d eval
+DATASET --bias`` prints it beside what the question-only baselines score per template.
 
 ``questions.json`` is a JSON list of objects with the 3DMV-VQA field names::
 
@@ -67,6 +80,12 @@ class QuestionConfig:
     """How questions are generated for one scene."""
 
     per_template: int = option(3, "Most questions kept per template per scene.")
+    binary_per_template: int = option(1, "Most questions kept per scene from a two-way "
+                                         "template (yes/no, or one of two named objects) "
+                                         "of a family that also has open-answer questions in "
+                                         "the scene: a question-only guesser scores 50 % on "
+                                         "two-way questions, so they are kept fewer (bias "
+                                         "control).")
     attempts: int = option(30, "Random slot fillings tried per template per scene.")
     margin_m: float = option(0.1, "Every distance, size and left/right decision, comparative and "
                                   "superlative must be clear by this much (metres); others are "
@@ -82,8 +101,9 @@ class QuestionConfig:
                                                              "scene.")
 
     def __post_init__(self) -> None:
-        if self.per_template < 1 or self.attempts < 1:
-            raise InputError("QuestionConfig.per_template and attempts must be >= 1")
+        if self.per_template < 1 or self.attempts < 1 or self.binary_per_template < 1:
+            raise InputError("QuestionConfig.per_template, binary_per_template and attempts "
+                             "must be >= 1")
         if not (self.margin_m >= 0 and self.contact_margin_m >= 0):
             raise InputError("QuestionConfig.margin_m and contact_margin_m must be >= 0")
         bad = [f for f in self.families if f not in range(4)]
@@ -142,6 +162,19 @@ class Question:
                         str(obj.get("split", "")))
 
 
+TWO_WAY_OPS = ("EXIST", "EXIST_ROOM", "EXIST_RELATION", "LARGER_THAN", "SMALLER_THAN")
+"""Answer operators whose answer is yes or no."""
+
+
+def is_two_way(program: Program) -> bool:
+    """Whether the answer is one of two: yes/no, or one of two named objects ("Which is larger,
+    the bed or the sofa?": QUERY of RELATION_MORE)."""
+    last = program.steps[-1]
+    if last.op in TWO_WAY_OPS:
+        return True
+    return last.op == "QUERY" and program.steps[last.inputs[0]].op == "RELATION_MORE"
+
+
 def _round_robin(cands: dict[str, list], n: int, rng: np.random.Generator) -> list:
     """Up to ``n`` items taken one answer at a time, answers in random order."""
     order = [a for a in sorted(cands)]
@@ -168,7 +201,8 @@ def generate_questions(gt: GroundTruth | SceneView, rng: np.random.Generator | i
     Returns
     -------
     Questions whose answers the executor reproduces on ``gt`` with geometric relations; per
-    template at most ``cfg.per_template``, answers taken round-robin.
+    template at most ``cfg.per_template`` (``cfg.binary_per_template`` for a two-way template
+    of a family with open-answer questions in this scene), answers taken round-robin.
     """
     cfg = cfg or QuestionConfig()
     rng = np.random.default_rng(rng)
@@ -177,7 +211,7 @@ def generate_questions(gt: GroundTruth | SceneView, rng: np.random.Generator | i
         getattr(view, "gt", None), "scene_id", "")
     slots = Slots(view, rng, tuple(normalize_concept(w) for w in cfg.vocabulary), cfg.margins)
     n_rooms = len(view.rooms())
-    out: list[Question] = []
+    candidates: dict[str, dict[str, list[Question]]] = {}
     for tid, t in TEMPLATES.items():
         if (cfg.templates and tid not in cfg.templates) or t.family not in cfg.families \
                 or t.hops > cfg.max_hops or n_rooms < t.min_rooms or not slots.objects:
@@ -196,7 +230,16 @@ def generate_questions(gt: GroundTruth | SceneView, rng: np.random.Generator | i
                 continue
             by_answer[res.answer].append(
                 Question(text, program, res.answer, t.family, tid, scene_id, t.hops))
-        out.extend(_round_robin(by_answer, cfg.per_template, rng))
+        if by_answer:
+            candidates[tid] = by_answer
+    two_way = {tid: all(is_two_way(q.program) for qs in c.values() for q in qs)
+               for tid, c in candidates.items()}
+    open_families = {TEMPLATES[tid].family for tid, tw in two_way.items() if not tw}
+    out: list[Question] = []
+    for tid, by_answer in candidates.items():
+        n = cfg.binary_per_template if two_way[tid] and TEMPLATES[tid].family in open_families \
+            else cfg.per_template
+        out.extend(_round_robin(by_answer, n, rng))
     log.debug("scene %s: %d questions from %d templates", scene_id, len(out), len(TEMPLATES))
     log_answer_entropy(out, logging.DEBUG)
     return out
@@ -213,7 +256,7 @@ def answer_entropy(questions: list[Question]) -> dict[str, dict[str, float]]:
     stats = {}
     for tid, counts in sorted(groups.items()):
         n = sum(counts.values())
-        h = -sum(c / n * math.log2(c / n) for c in counts.values())
+        h = 0.0 - sum(c / n * math.log2(c / n) for c in counts.values())  # never -0.0
         stats[tid] = {"n": n, "answers": len(counts), "entropy": h,
                       "max_entropy": math.log2(len(counts)) if counts else 0.0}
     return stats
@@ -227,42 +270,111 @@ def log_answer_entropy(questions: list[Question], level: int = logging.INFO) -> 
 
 
 def balance_answers(questions: list[Question], rng: np.random.Generator | int,
-                    max_ratio: float = 1.5) -> list[Question]:
-    """Flatten the answer distributions over a dataset by rejection, in two passes.
+                    max_ratio: float = 1.5, concept_ratio: float = 1.5,
+                    rounds: int = 10) -> list[Question]:
+    """Flatten the answer distributions over a dataset by rejection (bias control).
 
     1. Per question text (a template with its concept words, e.g. "Is the trash can large?"):
        each answer keeps at most as many occurrences as the text's second most frequent answer
        has, and a text that recurs with one answer only is dropped (a text seen once is kept),
        so that no question can be answered from its words alone.
-    2. Per template: each answer keeps at most ``max_ratio`` times the median count of that
-       template's answers.
+    2. Then two kinds of groups at once, until none needs a drop (at most ``rounds`` passes,
+       since dropping a question for one group changes its others):
+
+       * per template: each answer keeps at most ``max_ratio`` times the smaller of the
+         median and the second largest count of that template's answers (a flat answer
+         distribution per template: with the default 1.5 no answer of a template with two or
+         more answers exceeds 60 %);
+       * per template and concept word in its place (:func:`concept_slots`: "cup" as the
+         subject of ``rel_exist_1hop``, "table" as its anchor): each answer keeps at most
+         ``concept_ratio`` times the group's second most frequent answer, and a group of two or
+         more with one answer only keeps one (caps are rounded down, never below the second
+         most frequent answer). An answer that is one of the question's own
+         concept words counts as its place (:func:`answer_key`: "Which is larger, the bed or
+         the sofa?" answered "sofa" is "the second one"), so that no word predicts "yes",
+         "no" or "the first one" across different texts (balanced concepts).
 
     Kept questions are a random subset; their order is kept.
     """
     rng = np.random.default_rng(rng)
-    keep = _flatten(questions, lambda q: q.question, rng, 1.0, second=True)
+    keep = _flatten_texts(questions, rng)
     kept = [q for i, q in enumerate(questions) if i in keep]
-    keep = _flatten(kept, lambda q: q.template, rng, max_ratio, second=False)
-    return [q for i, q in enumerate(kept) if i in keep]
+    return _flatten_groups(kept, rng, max_ratio, concept_ratio, rounds)
 
 
-def _flatten(questions: list[Question], key, rng: np.random.Generator, max_ratio: float,
-             second: bool) -> set[int]:
-    """Indices kept when each (key, answer) group is capped (see :func:`balance_answers`):
-    at ``max_ratio`` x the second largest group of the key (``second``) or x the median."""
-    groups: dict[object, dict[str, list[int]]] = defaultdict(lambda: defaultdict(list))
+def concept_slots(q: Question) -> list[str]:
+    """The concept words of a question's program in step order (FILTER and FILTER_ROOM
+    arguments): ``["cup", "table"]`` for "Is there a cup on top of the table?"."""
+    return [st.args[0] for st in q.program.steps if st.op in ("FILTER", "FILTER_ROOM")]
+
+
+def answer_key(q: Question) -> str:
+    """The answer as the concept groups of :func:`balance_answers` see it: ``"@k"`` when it is
+    the question's k-th concept word (:func:`concept_slots`), otherwise the answer itself."""
+    slots = concept_slots(q)
+    return f"@{slots.index(q.answer)}" if q.answer in slots else q.answer
+
+
+def _flatten_groups(questions: list[Question], rng: np.random.Generator, max_ratio: float,
+                    concept_ratio: float, rounds: int) -> list[Question]:
+    """Step 2 of :func:`balance_answers`: the questions kept when every template group and
+    every (template, place, concept word) group is capped."""
+    # group key -> per question; a key's first element says which cap rule it follows
+    keys = [[("template", q.template)]
+            + [("concept", q.template, k, w) for k, w in enumerate(concept_slots(q))]
+            for q in questions]
+    answers = [(q.answer, answer_key(q)) for q in questions]
+    alive = np.ones(len(questions), dtype=bool)
+    for round_ in range(max(0, rounds)):
+        groups: dict[tuple, dict[str, list[int]]] = defaultdict(lambda: defaultdict(list))
+        for i in np.flatnonzero(alive):
+            for key in keys[i]:
+                groups[key][answers[i][key[0] == "concept"]].append(int(i))
+        dropped = 0
+        for key in sorted(groups, key=str):
+            by_answer = {a: [i for i in idx if alive[i]] for a, idx in groups[key].items()}
+            sizes = sorted((len(v) for v in by_answer.values() if v), reverse=True)
+            if sum(sizes) < 2:
+                continue
+            if len(sizes) == 1:
+                cap = sizes[0] if key[0] == "template" else 1
+            elif key[0] == "template":
+                cap = _cap(max_ratio * min(sizes[1], float(np.median(sizes))), sizes[1])
+            else:
+                cap = _cap(concept_ratio * sizes[1], sizes[1])
+            for answer in sorted(by_answer):
+                idx = by_answer[answer]
+                if len(idx) > cap:
+                    drop = rng.choice(idx, len(idx) - cap, replace=False)
+                    alive[drop] = False
+                    dropped += len(drop)
+        if not dropped:
+            break
+    else:
+        log.info("answer balancing stopped after %d rounds with groups still over their cap",
+                 rounds)
+    return [q for i, q in enumerate(questions) if alive[i]]
+
+
+def _cap(limit: float, second: int) -> int:
+    """The most questions an answer keeps: ``limit`` rounded down, but never below the
+    group's second most frequent answer (rounding down keeps e.g. a 2:1 group from passing
+    a ratio of 1.5)."""
+    return max(second, int(math.floor(limit + 1e-9)))
+
+
+def _flatten_texts(questions: list[Question], rng: np.random.Generator) -> set[int]:
+    """Indices kept by step 1 of :func:`balance_answers`: per question text, each answer capped
+    at the text's second most frequent answer; a text that recurs with a single answer keeps
+    none, one seen once is kept."""
+    groups: dict[str, dict[str, list[int]]] = defaultdict(lambda: defaultdict(list))
     for i, q in enumerate(questions):
-        groups[key(q)][q.answer].append(i)
+        groups[q.question][q.answer].append(i)
     keep: set[int] = set()
-    for k in sorted(groups, key=str):
-        by_answer = groups[k]
+    for text in sorted(groups):
+        by_answer = groups[text]
         sizes = sorted((len(v) for v in by_answer.values()), reverse=True)
-        if second:
-            # a text that recurs with a single answer is dropped; one seen once is kept
-            cap = int(math.ceil(max_ratio * sizes[1])) if len(sizes) > 1 else \
-                (1 if sizes[0] == 1 else 0)
-        else:
-            cap = max(1, int(math.ceil(max_ratio * float(np.median(sizes)))))
+        cap = sizes[1] if len(sizes) > 1 else (1 if sizes[0] == 1 else 0)
         for answer in sorted(by_answer):
             idx = by_answer[answer]
             keep.update(idx if len(idx) <= cap else rng.choice(idx, cap, replace=False).tolist())

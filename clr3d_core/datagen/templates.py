@@ -24,7 +24,7 @@ import numpy as np
 from ..reason.builder import ProgramBuilder
 from ..reason.executor import ExecutionError, execute
 from ..reason.program import Program
-from ..reason.relations import RELATIONS, GeometricRelations
+from ..reason.relations import RELATIONS, GeometricRelations, box_size
 from ..reason.sceneview import Instance, SceneView
 
 FAMILIES = ("concept", "counting", "relation", "comparison")
@@ -32,6 +32,9 @@ FAMILIES = ("concept", "counting", "relation", "comparison")
 
 ANCHORED = ("on_top_of", "inside", "above", "below", "close", "far")
 """Relations with one anchor that relational descriptions and questions use."""
+
+OPPOSITE_SIDE = {"left": "right", "right": "left"}
+"""The side whose subjects are the foils of a left/right question (see ``Slots.foil_label``)."""
 
 Ref = tuple
 """A referring expression: ``("the", label)`` or ``("rel", label, relation, anchor_ref)``."""
@@ -101,6 +104,7 @@ class Slots:
         self.vocabulary = sorted(set(vocabulary) | set(self.labels))
         self.geo = GeometricRelations()
         self._room_of = {o.id: o.room for o in self.objects}
+        self._holders: dict[str, frozenset[str]] = {}
 
     def need(self, relation: str) -> float:
         """The decision margin required for ``relation``."""
@@ -141,9 +145,11 @@ class Slots:
             return None
         return ("the", t), ("the", v)
 
-    def ref(self, hops: int = 0, exclude: tuple[int, ...] = ()) -> tuple[Ref, Instance] | None:
-        """A description with ``hops`` relations of a random object (not in ``exclude``)."""
-        pool = [o for o in self.objects if o.id not in exclude]
+    def ref(self, hops: int = 0, exclude: tuple[int, ...] = (),
+            keep: Callable[[Instance], bool] | None = None) -> tuple[Ref, Instance] | None:
+        """A description with ``hops`` relations of a random object (not in ``exclude``, and
+        passing ``keep`` if given)."""
+        pool = [o for o in self.objects if o.id not in exclude and (keep is None or keep(o))]
         if hops == 0:
             pool = [o for o in pool if len(self.by_label[o.label]) == 1]
         obj = self.pick(pool)
@@ -188,9 +194,56 @@ class Slots:
 
     def subject_label(self, rel: str, anchors: tuple[Instance, ...],
                       p_related: float) -> str | None:
-        """With probability ``p_related`` a label for which ``rel`` to ``anchors`` holds, else
-        any present label (so that both "yes" and "no" answers occur)."""
-        return self.related_label(rel, anchors) if self.rng.random() < p_related else self.label()
+        """The subject of "Is there a cup on top of the table?" (and of its counting twin).
+
+        With probability ``p_related`` a label for which ``rel`` to ``anchors`` holds (the
+        answer leans to "yes"), otherwise a foil (:meth:`foil_label`, the answer leans to "no").
+        None when ``rel`` holds for no object and ``anchors``: asked about such anchors, every
+        question would be "no" / "0", and the anchor's words alone would give that away.
+        """
+        related = self.related_label(rel, anchors)
+        if related is None:
+            return None
+        if self.rng.random() < p_related:
+            return related
+        return self.foil_label(rel, anchors)
+
+    def foil_label(self, rel: str, anchors: tuple[Instance, ...]) -> str | None:
+        """A present label for which ``rel`` to ``anchors`` does not hold, drawn from the same
+        kind of objects as the labels for which it does, so that a question's words do not tell
+        a "no" from a "yes" (bias control): a label that is ``rel`` to *another* object of the
+        scene ("Is there a cup on top of the bed?" where a cup stands on the desk), for left /
+        right one on the other side; any other present label when there is none.
+        """
+        ids = {a.id for a in anchors}
+        holding = {o.label for o in self.objects if o.id not in ids
+                   and self.geo.score(rel, o, anchors) > -self.need(rel)}
+        if rel in OPPOSITE_SIDE:
+            pool = {o.label for o in self.objects if o.id not in ids
+                    and self.geo.score(OPPOSITE_SIDE[rel], o, anchors) > self.need(rel)}
+        elif len(anchors) == 1:
+            pool = self.holders(rel)
+        else:
+            pool = set()
+        foils = sorted(set(pool) - holding) or sorted(set(self.labels) - holding)
+        return self.pick(foils)
+
+    def holders(self, rel: str) -> frozenset[str]:
+        """Labels of the objects for which the one-anchor relation ``rel`` holds to some other
+        object of the scene (cached per relation)."""
+        if rel not in self._holders:
+            self._holders[rel] = frozenset(
+                o.label for o in self.objects
+                if any(a.id != o.id and self.geo.score(rel, o, (a,)) > self.need(rel)
+                       for a in self.objects))
+        return self._holders[rel]
+
+    def similar_size(self, obj: Instance, ratio: float) -> Callable[[Instance], bool]:
+        """A ``keep`` predicate for :meth:`ref`: objects whose size (cube root of the box
+        volume) is within ``ratio`` of ``obj``'s, so that "Which is larger, the sofa or the
+        cup?" (answered by the words alone) is not asked."""
+        size = max(box_size(obj), 1e-6)
+        return lambda o: 1.0 / ratio <= max(box_size(o), 1e-6) / size <= ratio
 
     def instance(self, ref: Ref) -> Instance:
         """The object of a 0-hop ref."""

@@ -13,8 +13,9 @@ from ..reason.relations import RELATIONS
 from .templates import (ANCHORED, Slots, as_question, ref_node, ref_text, register,
                         room_of_type, room_with, template)
 from .templates_concepts import COMPARISON, RELATION
-from .templates_shapes import (between, most_question, on_side, other_room_label,
-                               related_question, related_to_ref, two_refs, view_prefix)
+from .templates_shapes import (SIZE_PAIR_RATIO, between, most_question, on_side,
+                               other_room_label, related_question, related_to_ref, two_refs,
+                               view_prefix)
 
 
 # --- relation -----------------------------------------------------------------------------------
@@ -134,7 +135,8 @@ def _more_in_room_type(s: Slots):
 
 
 def _which(s: Slots, rel: str, prefix: str = "", anchors: tuple = ()):
-    pair = two_refs(s, tuple(s.instance(r).id for r in anchors))
+    pair = two_refs(s, tuple(s.instance(r).id for r in anchors),
+                    SIZE_PAIR_RATIO if rel in ("large", "small") else None)
     if pair is None:
         return None
     (r1, _), (r2, _) = pair
@@ -161,7 +163,7 @@ register("which_smaller", COMPARISON, _which, "small")
 
 
 def _is_bigger(s: Slots, larger: bool):
-    pair = two_refs(s)
+    pair = two_refs(s, size_ratio=SIZE_PAIR_RATIO)
     if pair is None:
         return None
     (r1, _), (r2, _) = pair

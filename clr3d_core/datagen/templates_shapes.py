@@ -132,14 +132,20 @@ def related_to_ref(s: Slots, op: str, rel: str, hops: int, p_related: float | No
     return related_question(op, rel, (ref,), label, text)
 
 
-def two_refs(s: Slots, exclude: tuple[int, ...] = ()
+SIZE_PAIR_RATIO = 2.0
+"""Most ratio of the sizes of the two objects a size comparison names ("Is the chair larger
+than the table?"): pairs of very different sizes are answered by the words alone."""
+
+
+def two_refs(s: Slots, exclude: tuple[int, ...] = (), size_ratio: float | None = None
              ) -> tuple[tuple[Ref, Instance], tuple[Ref, Instance]] | None:
     """Two 0-hop descriptions (with their objects) of objects of different labels, neither in
-    ``exclude``."""
+    ``exclude``; with ``size_ratio``, of sizes within that ratio of each other."""
     first = s.ref(0, exclude)
     if first is None:
         return None
-    second = s.ref(0, exclude + (first[1].id,))
+    keep = None if size_ratio is None else s.similar_size(first[1], size_ratio)
+    second = s.ref(0, exclude + (first[1].id,), keep)
     if second is None or second[1].label == first[1].label:
         return None
     return first, second

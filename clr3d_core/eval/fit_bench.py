@@ -8,6 +8,9 @@ ray-cast with its vertex colours), median depth error, and the Chamfer distance 
 (:func:`~clr3d_core.field.seen.seen_surface_mask`), as the TSDF mesh keeps only integrated
 voxels; an RGB-only field's mesh is scored whole. Nothing is written into the scene folder;
 ``--out FILE`` saves the figures.
+
+``clr3d bench fuse SCENE``: the time and peak memory of fusing D-wide (default 384) pixel
+feature maps into the voxel feature grid of the scene's depth-guided field.
 """
 
 from __future__ import annotations
@@ -147,3 +150,91 @@ BENCHMARK = register(Benchmark(
     name="fit", help="fit the radiance field and run Open3D TSDF fusion on the same frames; "
                      "print seconds, held-out PSNR, depth error and Chamfer for both",
     add_arguments=_add_arguments, run=run, describe=describe))
+
+
+# --- clr3d bench fuse ---------------------------------------------------------------------------
+
+def _add_fuse_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", help="the scene folder (posed frames with depth)")
+    parser.add_argument("--dim", type=int, default=384, metavar="D",
+                        help="feature width (default 384, MiniLM's)")
+    parser.add_argument("--map-size", type=int, default=128, metavar="N",
+                        help="feature maps are N x N per frame (default 128: stride 2 of a "
+                             "256 x 256 frame)")
+    parser.add_argument("--iterations", type=int, default=0, metavar="N",
+                        help="photometric steps of the depth-guided field the features are "
+                             "fused into (default 0: the depth initialisation only)")
+    parser.add_argument("--threads", type=int, default=None, metavar="N",
+                        help="torch CPU threads (default: torch's choice)")
+
+
+class _RandomMaps:
+    """(N, n, n, D) unit-vector feature maps drawn once (8 distinct, reused in turn), so that
+    the benchmark times the fusion and not a feature extractor."""
+
+    def __init__(self, frames: int, size: int, dim: int) -> None:
+        import numpy as np
+
+        rng = np.random.default_rng(0)
+        self._maps = []
+        for _ in range(min(frames, 8)):
+            m = rng.standard_normal((size, size, dim), dtype=np.float32)
+            self._maps.append(m / np.linalg.norm(m, axis=2, keepdims=True))
+        self._n = frames
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, i: int):
+        return self._maps[i % len(self._maps)]
+
+
+def run_fuse(args: argparse.Namespace) -> dict[str, Any]:
+    """Fuse random D-wide maps into the scene's depth-guided field; time and peak memory."""
+    import torch
+
+    from ..cli.cmd_fit import peak_rss_mb
+    from ..cli.command import ProgressBar
+    from ..errors import InputError, SceneError
+    from ..features import fuse_features
+    from ..field import fit, frame_data_from_scene, preset, split_frames
+    from ..scene import load_scene
+
+    if args.dim < 1 or args.map_size < 1 or args.iterations < 0:
+        raise InputError("--dim and --map-size must be >= 1, --iterations >= 0")
+    if args.threads is not None:
+        if args.threads < 1:
+            raise InputError(f"--threads must be >= 1, got {args.threads}")
+        torch.set_num_threads(args.threads)
+    scene = load_scene(args.scene)
+    data = frame_data_from_scene(scene)
+    if not data.has_depth:
+        raise SceneError("bench fuse needs depth frames (it fits the depth-guided field)",
+                         scene.root)
+    cfg = preset("fast").replace(iterations=args.iterations)
+    res = fit(data, cfg, split_frames(data, 0), evaluate=False)
+    maps = _RandomMaps(data.n, args.map_size, args.dim)
+    t0, c0 = time.perf_counter(), time.process_time()
+    with ProgressBar("fuse", enabled=True) as bar:
+        grid = fuse_features(res.field, data, maps, cfg, progress=bar)
+    return {"scene": str(scene.root), "frames": data.n, "dim": args.dim,
+            "map_size": args.map_size, "field_seconds": round(res.seconds, 2),
+            "grid_shape": list(res.grid_shape),
+            "occupied_voxels": int(res.field.occupancy.sum()),
+            "fused_voxels": int(len(grid.rows)),
+            "seconds": round(time.perf_counter() - t0, 2),
+            "cpu_seconds": round(time.process_time() - c0, 2),
+            "threads": torch.get_num_threads(), "peak_rss_mb": peak_rss_mb()}
+
+
+def describe_fuse(r: dict[str, Any]) -> str:
+    return (f"fused {r['dim']}-d {r['map_size']}x{r['map_size']} maps of {r['frames']} frames "
+            f"into {r['fused_voxels']} of {r['occupied_voxels']} occupied voxels (grid "
+            f"{r['grid_shape']}) in {r['seconds']} s ({r['cpu_seconds']} s CPU, "
+            f"{r['threads']} threads); peak memory {r['peak_rss_mb']} MiB")
+
+
+FUSE_BENCHMARK = register(Benchmark(
+    name="fuse", help="time the fusion of D-wide pixel feature maps into the scene's voxel "
+                      "grid (random maps stand in for an extractor) and report peak memory",
+    add_arguments=_add_fuse_arguments, run=run_fuse, describe=describe_fuse))

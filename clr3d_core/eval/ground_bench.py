@@ -2,9 +2,10 @@
 
 For every scene of ``--split`` (default test) of a dataset made by ``clr3d dataset``: the
 scene's field (its checkpoint, or fitted with the ``fast`` preset) and the per-pixel features of
-``--features`` fused into it (:func:`clr3d_core.grounding.scene_features.scene_features`), then
-:class:`clr3d_core.grounding.Grounder` over the default vocabulary (the generator's categories
-and the structure classes).
+``--features`` fused into it (:func:`clr3d_core.grounding.scene_features.scene_features`) and
+pooled over the field's superpoints (``--pooling superpoints``, the default; ``voxel``: the
+per-voxel fused features), then :class:`clr3d_core.grounding.Grounder` over the default
+vocabulary (the generator's categories and the structure classes).
 
 Figures (JSON keys):
 
@@ -13,6 +14,10 @@ Figures (JSON keys):
 * ``miou_3d``: mean over labels of the voxel IoU: each fused voxel within 1.5 voxels of the
   ground-truth surface (the ground-truth mesh voxelised at the field's voxel size) takes the label
   of the nearest ground-truth voxel; its prediction is its argmax label. ``per_category_3d``.
+* ``miou_3d_interior``: the same over the voxels whose ground-truth neighbours (within 1.8
+  voxels) all share their label — a diagnostic: a 4 cm voxel on the boundary of two objects
+  (a clock on a wall, a cup on a table) holds the pixels of both, so boundary voxels bound what
+  any labelling of these voxels can reach; ``boundary_share_3d`` is their share of the voxels.
 * ``synonym_top1``: for each (label, synonym) pair of :data:`clr3d_core.features.synonyms.SYNONYMS`
   whose label a scene holds, the synonym is grounded as a typed concept (FILTER(synonym), the
   label itself stays in the vocabulary) and the pair counts as right when the most common
@@ -51,6 +56,9 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="field iterations for scenes without a field (preset 'fast')")
     parser.add_argument("--max-scenes", type=int, default=0,
                         help="score only the first N scenes of the split (0: all)")
+    parser.add_argument("--pooling", default="superpoints", choices=("superpoints", "voxel"),
+                        help="3D labels from features pooled over superpoints (default) or "
+                             "per voxel")
 
 
 def _gt_voxel_labels(scene, points: np.ndarray, voxel: float, vocab: list[str]) -> np.ndarray:
@@ -68,6 +76,19 @@ def _gt_voxel_labels(scene, points: np.ndarray, voxel: float, vocab: list[str]) 
     return out
 
 
+def _boundary(points: np.ndarray, truth: np.ndarray, voxel: float) -> np.ndarray:
+    """(M,) bool: some labelled voxel within 1.8 voxels of the voxel has another label."""
+    from scipy.sparse import coo_matrix
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(points).query_pairs(1.8 * voxel, output_type="ndarray")
+    a, b = pairs[:, 0], pairs[:, 1]
+    diff = (truth[a] != truth[b]) & (truth[a] >= 0) & (truth[b] >= 0)
+    hit = coo_matrix((np.ones(int(diff.sum())), (a[diff], b[diff])),
+                     shape=(len(points), len(points))).tocsr()
+    return (np.asarray(hit.sum(0)).reshape(-1) + np.asarray(hit.sum(1)).reshape(-1)) > 0
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     from ..errors import InputError
     from ..features.extractors import get_extractor
@@ -76,6 +97,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from ..features.synonyms import synonym_top1
     from ..grounding import Grounder, default_vocabulary
     from ..grounding.scene_features import scene_features
+    from ..grounding.superpoints import SuperpointConfig, superpoint_preset
     from ..scene import load_scene
 
     if args.every < 1:
@@ -90,6 +112,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     k = len(vocab)
     text = ext.text_embeddings(vocab)
     conf2, conf3 = np.zeros((k, k), np.int64), np.zeros((k, k), np.int64)
+    conf3_inner = np.zeros((k, k), np.int64)
+    boundary_voxels = labelled_voxels = segments = 0
+    sp_cfg = (superpoint_preset(args.features) if args.pooling == "superpoints"
+              else SuperpointConfig(enabled=False))
     syn_results, times = [], []
     t_start = time.perf_counter()
     for path in scenes:
@@ -100,15 +126,22 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             feats = ext.extract(lf.image, frame, scene)
             pred = label_map(feats, text, lf.image.shape[:2])
             conf2 += confusion(pred, lf.label_index(vocab), k)
-        sf = scene_features(scene, ext, args.features, args.stride, iterations=args.iterations)
+        sf = scene_features(scene, ext, args.features, args.stride, iterations=args.iterations,
+                            superpoints=sp_cfg)
         g = Grounder(sf.grid.features, ext.text_embeddings, vocab)
-        truth = _gt_voxel_labels(scene, sf.grid.points(), sf.grid.geometry.voxel_size, vocab)
+        points, voxel = sf.grid.points(), sf.grid.geometry.voxel_size
+        truth = _gt_voxel_labels(scene, points, voxel, vocab)
         pred3 = g.label_voxels()
         keep = (truth != IGNORE) & (pred3 >= 0)
         conf3 += confusion(pred3[keep], truth[keep], k)
+        inner = keep & ~_boundary(points, truth, voxel)
+        conf3_inner += confusion(pred3[inner], truth[inner], k)
+        boundary_voxels += int((keep & ~inner).sum())
+        labelled_voxels += int(keep.sum())
+        segments += sf.superpoints.count if sf.superpoints is not None else len(points)
         pooled = {}
         for i in np.unique(truth[keep]):
-            m = sf.grid.features[truth == i].mean(0)
+            m = sf.fused.features[truth == i].mean(0)
             if np.linalg.norm(m) > 0:
                 pooled[vocab[i]] = m / np.linalg.norm(m)
         syn = synonym_top1(pooled, vocab, ext.text_embeddings)
@@ -123,11 +156,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         log.info("%s: %d voxels, %d synonym pairs", path.name, len(sf.grid.rows), syn["pairs"])
     s2 = scores_from_confusion(conf2, vocab)
     s3 = scores_from_confusion(conf3, vocab)
+    s3_inner = scores_from_confusion(conf3_inner, vocab)
     right = sum(r["top1"] for r in syn_results)
     return {"features": args.features, "split": args.split, "scenes": len(scenes),
             "miou_2d": s2.miou, "pixel_accuracy_2d": s2.pixel_accuracy,
             "miou_3d": s3.miou, "voxel_accuracy_3d": s3.pixel_accuracy,
             "per_category_3d": s3.per_category,
+            "miou_3d_interior": s3_inner.miou,
+            "boundary_share_3d": boundary_voxels / labelled_voxels if labelled_voxels else 0.0,
+            "pooling": args.pooling, "segments": segments,
             "synonym_top1": right / len(syn_results) if syn_results else 0.0,
             "synonym_top1_swap": (sum(r["swap_top1"] for r in syn_results) / len(syn_results)
                                   if syn_results else 0.0),
@@ -145,7 +182,10 @@ def describe(r: dict[str, Any]) -> str:
     return (f"ground, {r['features']} features, {r['scenes']} {r['split']} scenes "
             f"({r['seconds']:.0f} s)\n"
             f"  2D mIoU {r['miou_2d']:.3f} (pixel accuracy {r['pixel_accuracy_2d']:.3f})\n"
-            f"  3D mIoU {r['miou_3d']:.3f} (voxel accuracy {r['voxel_accuracy_3d']:.3f})\n"
+            f"  3D mIoU {r['miou_3d']:.3f} (voxel accuracy {r['voxel_accuracy_3d']:.3f}; "
+            f"{r['pooling']} pooling, {r['segments']} segments)\n"
+            f"  3D mIoU off object boundaries {r['miou_3d_interior']:.3f} (boundary voxels: "
+            f"{100 * r['boundary_share_3d']:.1f}%)\n"
             f"  synonym top-1 {r['synonym_top1']:.2f} over {r['synonym_pairs']} pairs "
             f"(label swapped out of the vocabulary: {r['synonym_top1_swap']:.2f})\n"
             f"  {'n/a' if ms is None else f'{ms:.1f}'} ms per typed concept (median)\n"

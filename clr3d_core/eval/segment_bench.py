@@ -58,9 +58,10 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also score the other method on the same voxels")
     parser.add_argument("--scenes", type=int, default=0, metavar="N",
                         help="score at most N scenes of the split (0: all)")
-    parser.add_argument("--prior-scenes", type=int, default=8, metavar="N",
+    parser.add_argument("--prior-scenes", type=int, default=32, metavar="N",
                         help="training scenes the size prior is learnt from (0: built-in "
-                             "typical sizes; default 8)")
+                             "typical sizes; default 32: a category seen a few times only "
+                             "gets a largest size that real instances exceed)")
     parser.add_argument("--voxel", type=float, default=0.04, metavar="M",
                         help="voxel size of the mesh source, metres (default 0.04, the fast "
                              "field preset's)")
@@ -93,23 +94,29 @@ def _dataset_scenes(root: Path, split: str) -> tuple[list[Path], list[Path]]:
 
 
 def learn_prior(train_scenes: list[Path], n: int, voxel: float):
-    """A :class:`~clr3d_core.segment.SizePrior` from ground-truth instance footprints of the
-    first ``n`` training scenes (their mesh voxelised); the typical prior when ``n`` is 0."""
+    """A :class:`~clr3d_core.segment.SizePrior` from ground-truth instance footprints (areas
+    and long sides) of the first ``n`` training scenes (their mesh voxelised); the typical prior
+    when ``n`` is 0."""
     from ..scene import load_scene
-    from ..segment import SizePrior, footprint_area
+    from ..segment import SizePrior
+    from ..segment.prior import cells_extent, footprint_cells
     from ..segment.sources import mesh_voxels
 
     if n <= 0 or not train_scenes:
         return SizePrior.typical()
     areas: dict[str, list[float]] = defaultdict(list)
+    sides: dict[str, list[float]] = defaultdict(list)
     for path in train_scenes[:n]:
         scene = load_scene(path)
         ls = mesh_voxels(scene, voxel)
         for obj in scene.ground_truth.objects:
             sel = ls.instance_ids == obj.id
             if sel.sum() >= 2:
-                areas[obj.label].append(footprint_area(ls.voxels.points[sel], voxel))
-    return SizePrior.from_instances(dict(areas), f"{min(n, len(train_scenes))} training scenes")
+                cells = footprint_cells(ls.voxels.points[sel], voxel)
+                areas[obj.label].append(len(cells) * voxel * voxel)
+                sides[obj.label].append(cells_extent(cells, voxel))
+    return SizePrior.from_instances(dict(areas), f"{min(n, len(train_scenes))} training scenes",
+                                    extents=dict(sides))
 
 
 def score_scene(seg, gt, voxel: float) -> dict[str, Any]:

@@ -195,3 +195,71 @@ def format_table(result: dict) -> str:
                  f"{result['features']}, parser {result['parser']}, relations "
                  f"{result['relations']}{', unseen concepts' if result['unseen'] else ''}")
     return "\n".join(lines)
+
+
+def bias_report(dataset: str | Path, split: str = "test", unseen: bool = False,
+                lstm: bool = True) -> dict:
+    """Where a question-only guesser's accuracy comes from, per template of ``split``.
+
+    For each template: its family, ``n`` questions, distinct ``answers``, answer ``entropy``
+    and ``max_entropy`` (bits, :func:`~clr3d_core.datagen.questions.answer_entropy`),
+    ``top_share`` (percent of its most frequent answer), ``two_way`` (yes/no or one of two
+    named objects), and the accuracy (percent) of ``Q-type (freq.)`` (fitted on the train
+    split) and, with ``lstm``, of the shipped question-only LSTM. ``overall`` holds both
+    baselines' overall accuracy and the share of two-way questions.
+    """
+    from ..datagen.questions import answer_entropy, is_two_way
+    from ..reason.baselines import QTypeBaseline
+
+    questions = dataset_questions(dataset, unseen)
+    test = [q for q in questions if q.split == split]
+    if not test:
+        raise InputError(f"no questions of split {split!r}", Path(dataset) / "questions.json")
+    train = [q for q in questions if q.split == "train"] or test
+    freq = QTypeBaseline("freq").fit(train)
+    rows = {"Q-type (freq.)": [freq.predict(q) == q.answer for q in test]}
+    if lstm:
+        from ..reason.qa_lstm import load_question_only_lstm
+
+        pred = load_question_only_lstm().predict_many([q.question for q in test])
+        rows["LSTM (question only)"] = [p == q.answer for p, q in zip(pred, test)]
+    stats = answer_entropy(test)
+    templates: dict[str, dict] = {}
+    for tid, st in stats.items():
+        idx = [i for i, q in enumerate(test) if q.template == tid]
+        counts: dict[str, int] = defaultdict(int)
+        for i in idx:
+            counts[test[i].answer] += 1
+        templates[tid] = {
+            "family": test[idx[0]].family_name, **st,
+            "top_share": round(100.0 * max(counts.values()) / len(idx), 1),
+            "two_way": all(is_two_way(test[i].program) for i in idx),
+            **{row: round(100.0 * sum(ok[i] for i in idx) / len(idx), 1)
+               for row, ok in rows.items()}}
+    two_way = sum(t["n"] for t in templates.values() if t["two_way"])
+    overall = {row: round(100.0 * sum(ok) / len(ok), 2) for row, ok in rows.items()}
+    overall["two_way_share"] = round(100.0 * two_way / len(test), 1)
+    return {"templates": templates, "overall": overall, "n_questions": len(test),
+            "split": split, "unseen": unseen}
+
+
+def format_bias(result: dict) -> str:
+    """:func:`bias_report` as text, templates by what the LSTM (else Q-type) gets right."""
+    rows = [r for r in ("LSTM (question only)", "Q-type (freq.)")
+            if r in result["overall"]]
+    order = sorted(result["templates"].items(),
+                   key=lambda kv: -kv[1][rows[0]] * kv[1]["n"])
+    head = (f"{'template':24s}{'family':>11s}{'n':>5s}{'answers':>8s}{'entropy':>9s}"
+            f"{'max':>6s}{'top %':>7s}{'2-way':>6s}" + "".join(
+                f"{'LSTM %' if r.startswith('LSTM') else 'freq %':>8s}" for r in rows))
+    lines = [head, "-" * len(head)]
+    for tid, t in order:
+        lines.append(f"{tid:24s}{t['family']:>11s}{t['n']:5d}{t['answers']:8d}"
+                     f"{t['entropy']:9.2f}{t['max_entropy']:6.2f}{t['top_share']:7.1f}"
+                     f"{'yes' if t['two_way'] else '':>6s}"
+                     + "".join(f"{t[r]:8.1f}" for r in rows))
+    o = result["overall"]
+    lines.append(f"{result['n_questions']} {result['split']} questions, "
+                 f"{o['two_way_share']:.1f} % two-way; overall "
+                 + ", ".join(f"{r} {o[r]:.1f} %" for r in rows))
+    return "\n".join(lines)

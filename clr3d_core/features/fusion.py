@@ -100,16 +100,18 @@ def _resample_depth(depth: np.ndarray, feat_hw) -> np.ndarray:
     return depth[v][:, u]
 
 
-def _frame_samples(field, data: FrameData, i: int, feat_hw, slot_of, cfg, guide, chunk: int,
+def _frame_samples(volume, data: FrameData, i: int, feat_hw, slot_of, cfg, guide, chunk: int,
                    min_weight: float = 0.0):
     """Yield (ray index (n,), slot (n,), weight (n,)) per chunk of frame ``i``'s feature rays.
 
-    Samples with the same ray and node are merged (weights summed); samples whose rendering
-    weight is at most ``min_weight`` (and ``cfg.fast_alpha_threshold``) are dropped.
+    volume : the field's :class:`~clr3d_core.field.density_volume.DensityVolume` (CPU).
+    slot_of : (n_nodes,) int64 node row -> slot (-1: not stored).
+    Samples with the same ray and node are merged (weights summed; a ray meets each node's
+    nearest-node cell once, so such samples are consecutive); samples whose rendering weight is
+    at most ``min_weight`` (and ``cfg.fast_alpha_threshold``) are dropped.
     """
     import torch
 
-    from ..field.grid import corners
     from ..field.render import band_samples
 
     o, d = _feature_rays(data.K[i], data.c2w[i], data.hw, feat_hw)
@@ -118,34 +120,26 @@ def _frame_samples(field, data: FrameData, i: int, feat_hw, slot_of, cfg, guide,
         centre = torch.where(centre > 0, centre, torch.full_like(centre, float("inf")))
     else:
         centre = torch.from_numpy(guide.hit_depth(o.numpy(), d.numpy()))
-    g = field.geometry
-    origin = torch.tensor(g.origin, dtype=torch.float32)
-    shape = torch.tensor(g.shape)
-    ny, nz = g.shape[1], g.shape[2]
-    m = int(slot_of.max()) + 1
     hit = torch.isfinite(centre).nonzero().squeeze(1)
+    m = int(slot_of.max()) + 1
+    threshold = max(cfg.fast_alpha_threshold, min_weight)
     for start in range(0, len(hit), chunk):
         rays = hit[start:start + chunk]
         oo, dd = o[rays], d[rays]
         t, steps = band_samples(centre[rays], dd.norm(dim=1), cfg.band, cfg.band_samples, False)
-        r, s = t.shape
-        pts = (oo[:, None] + dd[:, None] * t[..., None]).reshape(-1, 3)
-        c = corners(g, pts)
-        keep = (c.inside & field.occupied(c)).nonzero().squeeze(1)
-        a = field.alpha(c.subset(keep), steps.reshape(-1)[keep] / g.voxel_size)
-        alpha = torch.zeros(r * s).index_put((keep,), a).view(r, s)
-        trans = torch.cumprod(torch.cat([torch.ones(r, 1), 1 - alpha + 1e-10], 1), 1)[:, :-1]
-        w = (alpha * trans).reshape(-1)
-        sel = (w > max(cfg.fast_alpha_threshold, min_weight)).nonzero().squeeze(1)
-        ijk = torch.round((pts[sel] - origin) / g.voxel_size).long()
-        ijk = torch.minimum(ijk.clamp_min(0), shape - 1)
-        slot = slot_of[(ijk[:, 0] * ny + ijk[:, 1]) * nz + ijk[:, 2]]
-        ok = slot >= 0
-        ray = (sel // s)[ok] + start
-        key = ray * m + slot[ok]
-        uniq, inv = torch.unique(key, return_inverse=True)
-        wsum = torch.zeros(len(uniq)).index_add_(0, inv, w[sel][ok])
-        yield hit[uniq // m], uniq % m, wsum
+        s = t.shape[1]
+        w = volume.weights(oo, dd, t, steps).reshape(-1)
+        sel = (w > threshold).nonzero().squeeze(1)
+        ray = sel // s
+        pts = oo[ray] + dd[ray] * t.reshape(-1)[sel][:, None]
+        slot = slot_of[volume.nearest_rows(pts)]
+        ok = (slot >= 0).nonzero().squeeze(1)
+        ray, slot, wk = ray[ok], slot[ok], w[sel[ok]]
+        if len(ray) == 0:
+            continue
+        uniq, inv = torch.unique_consecutive(ray * m + slot, return_inverse=True)
+        wsum = torch.zeros(len(uniq)).index_add_(0, inv, wk)
+        yield rays[uniq // m], uniq % m, wsum
 
 
 def _slots(field):
@@ -159,14 +153,73 @@ def _slots(field):
     return rows, slot_of
 
 
-def _check_maps(feature_maps, data: FrameData) -> tuple[int, int, int]:
-    if len(feature_maps) != data.n:
+def _check_maps(feature_maps, data: FrameData):
+    """(h, w, D) of the first map and the map itself (read once: a lazy extractor computes a
+    map on every access); the others are checked as they are read (:func:`_feature_map`)."""
+    if len(feature_maps) != data.n or data.n == 0:
         raise InputError(f"got {len(feature_maps)} feature maps for {data.n} frames")
-    shapes = {tuple(np.shape(feature_maps[i])) for i in range(min(data.n, 4))}
-    first = np.shape(feature_maps[0])
-    if len(first) != 3 or len(shapes) != 1:
-        raise InputError(f"feature maps must all be (h, w, D); got shapes {sorted(shapes)}")
-    return int(first[0]), int(first[1]), int(first[2])
+    first = np.asarray(feature_maps[0], dtype=np.float32)
+    if first.ndim != 3:
+        raise InputError(f"feature maps must all be (h, w, D); got shape {first.shape}")
+    return (int(first.shape[0]), int(first.shape[1]), int(first.shape[2])), first
+
+
+def _feature_map(feature_maps, i: int, shape, first=None):
+    """Frame ``i``'s map as an (h * w, D) float32 tensor, checked against the first map's
+    ``shape``; ``first`` is map 0 when it was read already."""
+    import torch
+
+    fmap = first if i == 0 and first is not None else np.asarray(feature_maps[i],
+                                                                  dtype=np.float32)
+    if fmap.shape != tuple(shape):
+        raise InputError(f"feature maps must all be (h, w, D) of one size: map {i} is "
+                         f"{fmap.shape}, map 0 {tuple(shape)}")
+    return torch.from_numpy(np.ascontiguousarray(fmap)).reshape(-1, shape[2])
+
+
+class _SampleWeights:
+    """The sparse (pixel -> voxel slot) rendering weights of every frame, computed once.
+
+    Frame ``i``'s weights are three (n_i,) arrays: pixel index (int32, row-major in the feature
+    map), slot (int32, in the table of occupied nodes) and weight (float32). Their memory is
+    12 bytes per (pixel, voxel) pair, far less than a D-wide accumulator over all occupied
+    voxels, and it tells which voxels any ray reached before any feature is read.
+    """
+
+    def __init__(self, field, data: FrameData, feat_hw, cfg, guide, min_weight: float,
+                 chunk: int, progress, cancel, total_steps: int) -> None:
+        import torch
+
+        from ..field.density_volume import DensityVolume
+
+        self.rows, slot_of = _slots(field)
+        if len(self.rows) == 0:
+            raise SceneError("the field has no occupied voxel to hold features")
+        volume = DensityVolume(field, "cpu")
+        self.wsum = torch.zeros(len(self.rows))
+        self.frames = []
+        for i in range(data.n):
+            check(cancel)
+            parts = list(_frame_samples(volume, data, i, feat_hw, slot_of, cfg, guide, chunk,
+                                        min_weight))
+            if parts:
+                pix, slot, w = (torch.cat(p) for p in zip(*parts))
+            else:
+                pix = slot = torch.zeros(0, dtype=torch.int64)
+                w = torch.zeros(0)
+            self.wsum.index_add_(0, slot, w)
+            self.frames.append((pix.int(), slot.int(), w))
+            report(progress, i + 1, total_steps, "fusion weights")
+
+    def compact(self):
+        """Renumber slots to the reached voxels only; returns their (k,) node rows and the
+        (k,) total weights."""
+        import torch
+
+        reached = self.wsum > 0
+        new = torch.cumsum(reached.int(), 0, dtype=torch.int32) - 1
+        self.frames = [(pix, new[slot.long()], w) for pix, slot, w in self.frames]
+        return self.rows[reached], self.wsum[reached]
 
 
 def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
@@ -174,14 +227,21 @@ def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
                   chunk: int = 8192, min_weight: float = 1e-2) -> FeatureGrid:
     """Closed-form fusion of per-pixel features into the field's occupied voxels.
 
+    Two passes: the rendering weights of every (pixel, voxel) pair are computed first (they do
+    not depend on the features; :class:`_SampleWeights`), then each frame's map is read once
+    and accumulated into the reached voxels by a gather-multiply-scatter in fixed-size chunks
+    (float32 accumulators; one reused buffer, so no large temporary is allocated per frame).
+
     Parameters
     ----------
     field : a fitted :class:`~clr3d_core.field.model.RadianceField` (its density is frozen).
     data : the frames the maps belong to (poses, and depth to place samples when present).
     feature_maps : per frame an (h, w, D) float array (any h, w; e.g. a list or an (N, h, w, D)
-        array, read one frame at a time so a memory map works).
+        array, read one frame at a time, once, so a memory map or a lazy extractor works).
     cfg : the :class:`~clr3d_core.field.FieldConfig` (band, band_samples, fast_alpha_threshold).
     guide : a :class:`~clr3d_core.field.views.SurfaceGuide`, used without depth (built if None).
+    chunk : rays per batch of the weight pass, and (pixel, voxel) pairs per batch of the
+        accumulation.
     min_weight : samples with a rendering weight at most this are left out (they barely move
         the mean, and each kept sample costs a D-wide gather and scatter).
 
@@ -191,31 +251,33 @@ def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
     """
     import torch
 
-    h, w, dim = _check_maps(feature_maps, data)
+    shape, first = _check_maps(feature_maps, data)
+    h, w, dim = shape
     if data.depth is None and guide is None:
         from ..field.views import SurfaceGuide
 
         guide = SurfaceGuide(field)
-    rows, slot_of = _slots(field)
-    if len(rows) == 0:
-        raise SceneError("the field has no occupied voxel to hold features")
-    acc = torch.zeros(len(rows), dim)
-    wsum = torch.zeros(len(rows))
     with torch.no_grad():
-        for i in range(data.n):
+        weights = _SampleWeights(field, data, (h, w), cfg, guide, min_weight, chunk, progress,
+                                 cancel, 2 * data.n)
+        rows, wsum = weights.compact()
+        acc = torch.zeros(len(rows), dim)
+        buf = torch.empty(chunk, dim)
+        for i, (pix, slot, wt) in enumerate(weights.frames):
             check(cancel)
-            fmap = torch.as_tensor(np.asarray(feature_maps[i], dtype=np.float32)).reshape(-1, dim)
-            for ray, slot, wt in _frame_samples(field, data, i, (h, w), slot_of, cfg, guide,
-                                                chunk, min_weight):
-                acc.index_add_(0, slot, fmap[ray] * wt[:, None])
-                wsum.index_add_(0, slot, wt)
-            report(progress, i + 1, data.n, "fusing features")
-    reached = wsum > 0
-    feats = acc[reached] / wsum[reached][:, None]
-    log.info("fused %d-d features into %d of %d occupied voxels", dim, int(reached.sum()),
-             len(rows))
-    return FeatureGrid(field.geometry, rows[reached].numpy().astype(np.int64),
-                       feats.numpy().astype(np.float32), wsum[reached].numpy())
+            fmap = _feature_map(feature_maps, i, shape, first)
+            first = None
+            for a in range(0, len(pix), chunk):
+                part = buf[:len(pix[a:a + chunk])]
+                torch.index_select(fmap, 0, pix[a:a + chunk], out=part)
+                part.mul_(wt[a:a + chunk, None])
+                acc.index_add_(0, slot[a:a + chunk], part)
+            report(progress, data.n + i + 1, 2 * data.n, "fusing features")
+        acc.div_(wsum[:, None])
+    log.info("fused %d-d features into %d of %d occupied voxels", dim, len(rows),
+             len(weights.rows))
+    return FeatureGrid(field.geometry, rows.numpy().astype(np.int64), acc.numpy(),
+                       wsum.numpy())
 
 
 def refine_l1(grid: FeatureGrid, field, data: FrameData, feature_maps, cfg, iterations: int = 20,
@@ -228,13 +290,17 @@ def refine_l1(grid: FeatureGrid, field, data: FrameData, feature_maps, cfg, iter
     """
     import torch
 
-    h, w, dim = _check_maps(feature_maps, data)
+    from ..field.density_volume import DensityVolume
+
+    shape, first = _check_maps(feature_maps, data)
+    h, w, dim = shape
     if dim != grid.dim:
         raise InputError(f"feature maps have {dim} channels, the grid {grid.dim}")
     if data.depth is None and guide is None:
         from ..field.views import SurfaceGuide
 
         guide = SurfaceGuide(field)
+    volume = DensityVolume(field, "cpu")
     slot_of = torch.full((field.geometry.n_nodes,), -1, dtype=torch.int64)
     slot_of[torch.from_numpy(grid.rows)] = torch.arange(len(grid.rows))
     feats = torch.nn.Parameter(torch.from_numpy(grid.features.copy()))
@@ -245,9 +311,9 @@ def refine_l1(grid: FeatureGrid, field, data: FrameData, feature_maps, cfg, iter
         opt.zero_grad()
         total = 0.0
         for i in rng.choice(data.n, min(frames_per_step, data.n), replace=False):
-            fmap = torch.as_tensor(np.asarray(feature_maps[i], dtype=np.float32)).reshape(-1, dim)
-            for ray, slot, wt in _frame_samples(field, data, int(i), (h, w), slot_of, cfg, guide,
-                                                8192):
+            fmap = _feature_map(feature_maps, int(i), shape, first)
+            for ray, slot, wt in _frame_samples(volume, data, int(i), (h, w), slot_of, cfg,
+                                                guide, 8192):
                 loss = (wt[:, None] * (feats[slot] - fmap[ray]).abs()).sum() / max(len(ray), 1)
                 loss.backward()
                 total += float(loss.detach())

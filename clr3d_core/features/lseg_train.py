@@ -14,6 +14,10 @@ per-channel gain). With ``object_crops`` > 0 that fraction of the crops is *labe
 (class-balanced sampling: a uniformly drawn label, a frame that holds it, a crop around one of
 its pixels), since wall, ceiling and floor are 84 % of all training pixels.
 
+More scenes are the first lever against overfitting: ``extra_datasets`` (``--extra``) are
+trained on in full (every split), and are refused when one of their scenes is a held-out scene
+of the main datasets.
+
 Speed (one CPU thread): the logits come from :meth:`Net.logits` (the 384-d head folded into the
 K text embeddings, ~25 % of a step saved) and ``loss_stride`` 2 scores every second label pixel
 (the full-resolution upsampling and softmax were a third of a step). Decoded frames are held in
@@ -33,6 +37,7 @@ import numpy as np
 from ..errors import InputError
 from ..options import option
 from ..jobs import CancelToken, Progress, check, report
+from ..datagen.dataset import dataset_scene_dirs, read_splits
 from .labelled_frames import IGNORE, LabelledFrame, dataset_frames, vocabulary_of
 from .lseg import PixelEncoder, PixelEncoderConfig, load_pixel_encoder
 from .segmentation_scores import SegmentationScores, score_and_pool, score_frames
@@ -60,6 +65,9 @@ class TrainConfig:
                                      "(0: no limit)")
     threads: int = option(0, "torch CPU threads (0: torch's default)")
     train_splits: tuple[str, ...] = option(("train",), "dataset splits trained on")
+    extra_datasets: tuple[str, ...] = option((), "further dataset folders trained on in full "
+                                                 "(every split); none of their scenes may be "
+                                                 "a held-out scene of the main datasets")
     eval_split: str = option("test", "held-out split scored after training ('' to skip)")
     eval_every: int = option(4, "score every n-th frame of the held-out scenes")
     model: PixelEncoderConfig = field(default_factory=PixelEncoderConfig, metadata={
@@ -90,6 +98,34 @@ class TrainResult:
 
 # ---------------------------------------------------------------------------------------------
 # batches
+
+
+def all_splits(dataset: str | Path) -> tuple[str, ...]:
+    """Every split name of a dataset folder's ``splits.json``; InputError naming the file when it
+    is missing or malformed."""
+    return tuple(read_splits(dataset))
+
+
+def extra_frames(extra: Sequence[str | Path], datasets: Sequence[str | Path],
+                 held_split: str) -> list[LabelledFrame]:
+    """Frames of every split of the ``extra`` dataset folders.
+
+    Raises InputError naming the extra dataset when one of its scene ids is a scene of
+    ``held_split`` of ``datasets`` (training on a held-out scene would void its scores).
+    """
+    held: set[str] = set()
+    if held_split:
+        held = {p.name for ds in datasets if held_split in all_splits(ds)
+                for p in dataset_scene_dirs(ds, (held_split,))}
+    out: list[LabelledFrame] = []
+    for ds in extra:
+        scenes = dataset_scene_dirs(ds, all_splits(ds))
+        clash = sorted(held & {p.name for p in scenes})
+        if clash:
+            raise InputError(f"scenes {', '.join(clash[:5])} are held out ({held_split!r} split "
+                             "of a main dataset); use another seed for the extra dataset", ds)
+        out += dataset_frames([ds], all_splits(ds))
+    return out
 
 
 def class_weights(frames: Sequence[LabelledFrame], vocabulary: Sequence[str],
@@ -258,6 +294,8 @@ def train_pixel_encoder(datasets: Sequence[str | Path], cfg: TrainConfig | None 
     rng = np.random.default_rng(cfg.seed)
     t_load = time.perf_counter()
     frames = dataset_frames(datasets, cfg.train_splits)
+    if cfg.extra_datasets:
+        frames += extra_frames(cfg.extra_datasets, datasets, cfg.eval_split)
     if not frames:
         raise InputError(f"the datasets hold no frames in split(s) {'/'.join(cfg.train_splits)}",
                          datasets[0])
@@ -321,6 +359,7 @@ def train_pixel_encoder(datasets: Sequence[str | Path], cfg: TrainConfig | None 
     figures = {
         "datasets": [str(Path(d)) for d in datasets],
         "train_splits": list(cfg.train_splits),
+        "extra_datasets": [str(Path(d)) for d in cfg.extra_datasets],
         "train_frames": len(frames),
         "train_scenes": len({f.scene_id for f in frames}),
         "image_size": list(frames[0].image.shape[1::-1]),

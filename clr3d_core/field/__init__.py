@@ -5,7 +5,8 @@ Modules: :mod:`.grid` (grid geometry, conventions, fused trilinear lookup), :mod
 (the field), :mod:`.render` (samplers and compositing), :mod:`.views` (whole cameras),
 :mod:`.depth_init`, :mod:`.fit`, :mod:`.checkpoint`, :mod:`.mesh`, :mod:`.seen` (where the
 frames saw a surface, to keep only those parts of the mesh), :mod:`.evaluate`,
-:mod:`.scene_field` (a scene folder's field: its checkpoint, or a fit saved as one).
+:mod:`.scene_field` (a scene folder's field: its checkpoint, or a fit saved as one),
+:mod:`.density_volume` (a frozen field's density for fast lookups without gradients).
 
 torch and open3d are imported inside the functions that need them.
 """

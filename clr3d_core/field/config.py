@@ -48,6 +48,10 @@ class FieldConfig:
                                               "exceeds this; empty space is skipped by marching")
     shrink_threshold: float = option(1e-3, "RGB-only progressive scaling: the finer grid covers "
                                            "the nodes whose one-voxel alpha exceeds this")
+    shrink_at: tuple[int, ...] = option(
+        (), "RGB-only: steps at which the grid is cropped, at the same spacing, to the box of "
+            "the nodes whose one-voxel alpha exceeds shrink_threshold (the camera-frusta box "
+            "is mostly empty, and every node costs the optimiser and the total variation)")
     occupancy_every: int = option(100, "refresh the occupancy mask every this many steps")
     init_truncation: float = option(0.12, "depth-guided init: truncation of the averaged projected "
                                           "signed distances, metres")
@@ -73,28 +77,33 @@ class FieldConfig:
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["upsample_at"] = list(self.upsample_at)
+        d["shrink_at"] = list(self.shrink_at)
         return d
 
     @staticmethod
     def from_dict(d: dict) -> "FieldConfig":
         names = {f.name for f in dataclasses.fields(FieldConfig)}
         kwargs = {k: v for k, v in d.items() if k in names}
-        if "upsample_at" in kwargs:
-            kwargs["upsample_at"] = tuple(int(s) for s in kwargs["upsample_at"])
+        for key in ("upsample_at", "shrink_at"):
+            if key in kwargs:
+                kwargs[key] = tuple(int(s) for s in kwargs[key])
         return FieldConfig(**kwargs)
 
 
 # Named presets. Each is (depth-guided config, RGB-only config): the RGB-only path has no depth
 # to initialise from, so it starts coarse, marches whole rays and needs many more steps. Its
 # low-alpha skipping threshold starts below the initial sample weights (alpha_init * step):
-# otherwise no sample would get a colour, and no gradient would reach either grid.
+# otherwise no sample would get a colour, and no gradient would reach either grid. Its
+# occupancy threshold is above alpha_init: nodes no ray has made denser (outside the room,
+# behind walls) and free space are skipped from the first refresh on (RGB-only fits start with
+# every node occupied).
 PRESETS: dict[str, tuple[FieldConfig, FieldConfig]] = {
     "fast": (
         FieldConfig(voxel_size=0.04, iterations=500, rays_per_step=8192),
-        FieldConfig(voxel_size=0.06, coarse_levels=1, upsample_at=(800,), colour_mode="rgb",
-                    occupancy_threshold=1e-5, alpha_init=1e-4, fast_alpha_threshold=1e-7,
-                    far=4.0, iterations=2500,
-                    rays_per_step=2048, tv_weight=1e-4, occupancy_every=250),
+        FieldConfig(voxel_size=0.06, coarse_levels=1, upsample_at=(1000,), shrink_at=(150,),
+                    colour_mode="rgb", occupancy_threshold=1e-3, alpha_init=1e-4,
+                    fast_alpha_threshold=1e-7, far=4.0, iterations=2000,
+                    rays_per_step=2048, tv_weight=1e-4, occupancy_every=100),
     ),
     "quality": (
         FieldConfig(voxel_size=0.025, iterations=2000, rays_per_step=8192, colour_mode="mlp"),

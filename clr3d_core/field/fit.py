@@ -3,9 +3,12 @@
 * **Depth-guided** (when the frames have depth): the grids are initialised by fusing the depth
   frames (:mod:`.depth_init`), then refined photometrically with rays sampled in a band of
   ``cfg.band`` metres around the observed depth, plus an L1 depth loss.
-* **RGB-only** (the paper's setting): grids start empty (``alpha_init``) and coarse; whole rays
-  are marched with occupancy skipping and low-alpha skipping, and the grids are upsampled
-  (progressive scaling) at ``cfg.upsample_at``.
+* **RGB-only** (the paper's setting): grids start empty (``alpha_init``) and coarse over the
+  camera frusta; whole rays are marched with occupancy skipping and low-alpha skipping. At
+  ``cfg.shrink_at`` the grid is cropped to what has become dense (most of the frusta box is
+  outside the room, and every node costs the optimiser and the total variation each step), and
+  at ``cfg.upsample_at`` it is upsampled (progressive scaling, cropped again). Upsampling keeps
+  the density per metre, so the finer grid renders as the coarse one did.
 
 Both add total-variation regularisation. A checkpoint is written every ``cfg.checkpoint_every``
 steps and at the end; a fit given an existing checkpoint resumes from it. An interrupt
@@ -114,22 +117,76 @@ def _optimiser(field, cfg: FieldConfig):
     return torch.optim.Adam(groups, betas=(0.9, 0.99), fused=fused)
 
 
-def _progressive_scaling(fld, cfg: FieldConfig, shrink: bool) -> None:
+def visible_bounds(fld, cfg: FieldConfig, origins, dirs, chunk: int = 4096):
+    """(2, 3) world box of the samples of rays ``origins``, ``dirs`` (R, 3) whose rendering
+    weight exceeds ``cfg.shrink_threshold`` (None if none does).
+
+    Density that no training ray sees (behind walls, grown while the walls were still
+    transparent) is above any alpha threshold but carries no weight, so this box is the part of
+    the scene the frames show.
+    """
+    import torch
+
+    from .density_volume import DensityVolume
+    from .render import march_samples
+
+    volume = DensityVolume(fld)
+    step = cfg.step_ratio * fld.geometry.voxel_size
+    lo, hi = None, None
+    with torch.no_grad():
+        for a in range(0, len(origins), chunk):
+            o, d = origins[a:a + chunk], dirs[a:a + chunk]
+            t, steps, valid = march_samples(o, d, fld.geometry.bounds, step, cfg.near, cfg.far,
+                                            False)
+            w = volume.weights(o, d, t, steps) * valid
+            ray, k = (w > cfg.shrink_threshold).nonzero(as_tuple=True)
+            if len(ray) == 0:
+                continue
+            pts = o[ray] + d[ray] * t[ray, k][:, None]
+            p_lo, p_hi = pts.amin(0), pts.amax(0)
+            lo = p_lo if lo is None else torch.minimum(lo, p_lo)
+            hi = p_hi if hi is None else torch.maximum(hi, p_hi)
+    if lo is None:
+        return None
+    return np.stack([lo.cpu().numpy(), hi.cpu().numpy()]).astype(np.float64)
+
+
+def _crop(fld, cfg: FieldConfig, voxel_size: float, rays=None) -> bool:
+    """Move ``fld`` onto a grid of spacing ``voxel_size`` over the box of the nodes whose
+    one-voxel alpha exceeds ``cfg.shrink_threshold`` — or, given training ``rays`` (origins,
+    dirs), of what they see (:func:`visible_bounds`) — plus a margin; False when empty."""
+    box = (fld.occupied_bounds(cfg.shrink_threshold) if rays is None
+           else visible_bounds(fld, cfg, *rays))
+    if box is None:
+        return False
+    old = fld.geometry
+    margin = cfg.bounds_margin + old.voxel_size
+    lo = np.maximum(box[0] - margin, old.bounds[0])
+    hi = np.minimum(box[1] + margin, old.bounds[1])
+    # snap the new origin to an old node, so that old nodes stay nodes: resampling is then
+    # exact at them (a shifted lattice would blur the grid by interpolating it)
+    origin = np.asarray(old.origin)
+    lo = origin + np.floor((lo - origin) / old.voxel_size + 1e-6) * old.voxel_size
+    fld.regrid(GridGeometry.from_bounds(np.stack([lo, hi]), voxel_size))
+    return True
+
+
+def _progressive_scaling(fld, cfg: FieldConfig, shrink: bool, rays=None) -> None:
     """Halve the voxel size; with ``shrink`` (RGB-only, whose first box comes from the camera
     frusta) the new grid also shrinks to the box of what the coarse grid found occupied (as
-    DVGO's fine stage does)."""
-    if not shrink:
+    DVGO's fine stage does), or of what the training ``rays`` see (see :func:`_crop`)."""
+    if not (shrink and _crop(fld, cfg, fld.geometry.voxel_size / 2.0, rays)):
         fld.upsample()
-        return
-    box = fld.occupied_bounds(cfg.shrink_threshold)
-    old = fld.geometry
-    if box is None:
-        fld.upsample()
-        return
-    margin = cfg.bounds_margin + old.voxel_size
-    box = np.stack([np.maximum(box[0] - margin, old.bounds[0]),
-                    np.minimum(box[1] + margin, old.bounds[1])])
-    fld.regrid(GridGeometry.from_bounds(box, old.voxel_size / 2.0))
+
+
+def _crop_rays(pool, cfg: FieldConfig, step: int):
+    """Training rays to find the visible box with (a generator of their own: the training
+    ray stream stays what it was)."""
+    import torch
+
+    gen = torch.Generator().manual_seed(cfg.seed + 7919 * (step + 1))
+    o, d, _, _ = pool.sample(min(65536, pool.n), gen)
+    return o, d
 
 
 def initial_geometry(train: FrameData, cfg: FieldConfig, depth_guided: bool) -> GridGeometry:
@@ -188,10 +245,10 @@ def fit(data: FrameData, cfg: FieldConfig, split: Split | None = None,
     else:
         geom = initial_geometry(train, cfg, depth_guided)
         fld = make_field(geom, cfg, device)
-        if depth_guided:
+        if depth_guided:  # (RGB-only starts with every node occupied, at alpha_init)
             init_from_depth(fld, train, cfg.init_truncation, cfg.init_max_frames,
                             cancel=cancel)
-        fld.update_occupancy(cfg.occupancy_threshold)
+            fld.update_occupancy(cfg.occupancy_threshold)
     log.info("%s fit, grid %s at %.3f m", mode, fld.geometry.shape, fld.geometry.voxel_size)
     pool = _RayPool(train, depth_guided, device)
     gen = torch.Generator().manual_seed(cfg.seed + start)
@@ -201,10 +258,15 @@ def fit(data: FrameData, cfg: FieldConfig, split: Split | None = None,
     for step in range(start, cfg.iterations):
         check(cancel)
         if step in cfg.upsample_at and fld.geometry.voxel_size > cfg.voxel_size * 1.01:
-            _progressive_scaling(fld, cfg, shrink=not depth_guided)
+            _progressive_scaling(fld, cfg, shrink=not depth_guided,
+                                 rays=None if depth_guided else _crop_rays(pool, cfg, step))
             opt = _optimiser(fld, cfg)
             log.info("step %d: upsampled to %s at %.3f m", step, fld.geometry.shape,
                      fld.geometry.voxel_size)
+        elif step in cfg.shrink_at and not depth_guided:
+            if _crop(fld, cfg, fld.geometry.voxel_size, _crop_rays(pool, cfg, step)):
+                opt = _optimiser(fld, cfg)
+                log.info("step %d: cropped to %s", step, fld.geometry.shape)
         if step > start and step % cfg.occupancy_every == 0:
             fld.update_occupancy(cfg.occupancy_threshold)
         decay = cfg.lr_decay ** (step / max(cfg.iterations, 1))
@@ -221,10 +283,10 @@ def fit(data: FrameData, cfg: FieldConfig, split: Split | None = None,
         loss = mse
         if depth_guided and cfg.depth_weight > 0:
             loss = loss + cfg.depth_weight * torch.mean(torch.abs(out.depth - depth))
-        if cfg.tv_weight > 0 and step % cfg.tv_every == 0:
-            loss = loss + cfg.tv_weight * cfg.tv_every * fld.total_variation()
         opt.zero_grad(set_to_none=True)
         loss.backward()
+        if cfg.tv_weight > 0 and step % cfg.tv_every == 0:  # (not part of the printed loss)
+            fld.add_total_variation_grad(cfg.tv_weight * cfg.tv_every)
         opt.step()
         last_psnr = -10.0 * math.log10(max(float(mse.detach()), 1e-10))
         report(progress, step + 1, cfg.iterations,

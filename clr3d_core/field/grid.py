@@ -138,6 +138,21 @@ def corners(geometry: GridGeometry, points):
     return Corners(rows, weights, inside)
 
 
+def nearest_rows(geometry: GridGeometry, points):
+    """Flat-table rows (n,) int64 of the node nearest to each world point (n, 3) float32 torch
+    tensor, clamped to the grid, and (n,) bool whether the point lies in the grid box."""
+    import torch
+
+    upper = torch.tensor([s - 1 for s in geometry.shape], dtype=points.dtype,
+                         device=points.device)
+    origin = torch.tensor(geometry.origin, dtype=points.dtype, device=points.device)
+    u = (points - origin) / geometry.voxel_size
+    inside = ((u >= 0) & (u <= upper)).all(dim=1)
+    ijk = torch.minimum(torch.round(u).clamp_min(0), upper).long()
+    _, ny, nz = geometry.shape
+    return (ijk[:, 0] * ny + ijk[:, 1]) * nz + ijk[:, 2], inside
+
+
 def _lookup_function():
     import torch
 

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from .config import FieldConfig
-from .grid import Corners, GridGeometry, lookup, upsample_table
+from .grid import Corners, GridGeometry, lookup, nearest_rows, upsample_table
 
 _N_FREQ = 4  # view-direction positional-encoding frequencies of the colour MLP
 
@@ -106,6 +106,17 @@ def _build_module():
             """(n,) bool: some corner of the sample is an occupied node."""
             return self.occupancy[c.rows].any(dim=1)
 
+        def occupied_at(self, points):
+            """(n,) bool: world points (n, 3) inside the grid whose nearest node is occupied.
+
+            This is what rendering skips by, before any corner is computed. The mask is
+            dilated by one node (:meth:`update_occupancy`), and every corner of a point is
+            within one node of its nearest node, so no point with a corner above the
+            threshold is skipped.
+            """
+            rows, inside = nearest_rows(self.geometry, points)
+            return inside & self.occupancy[rows]
+
         def update_occupancy(self, threshold: float, dilate: int = 1) -> float:
             """Mark nodes whose one-voxel alpha exceeds ``threshold`` (dilated); returns the
             occupied fraction."""
@@ -118,19 +129,31 @@ def _build_module():
                 return float(self.occupancy.float().mean())
 
         # --- coarse-to-fine ------------------------------------------------------------------
+        def _metric_density(self, raw, old_voxel: float, new_voxel: float):
+            """Raw values on a grid of spacing ``new_voxel`` with the same density per metre as
+            ``raw`` had at spacing ``old_voxel`` (sigma is per voxel length, so halving the
+            voxel halves sigma; keeping raw unchanged would double every opacity)."""
+            if new_voxel == old_voxel:
+                return raw
+            sigma = self.sigma(raw) * (new_voxel / old_voxel)
+            return inverse_softplus(sigma.clamp_min(1e-30)) - self.shift
+
         def upsample(self) -> None:
-            """Halve the voxel size over the same box (tables interpolated trilinearly)."""
+            """Halve the voxel size over the same box (tables interpolated trilinearly; the
+            density per metre, hence every rendering, is kept)."""
             old = self.geometry
             with torch.no_grad():
-                self.density = nn.Parameter(upsample_table(self.density, old))
+                raw = upsample_table(self.density, old)
+                self.density = nn.Parameter(self._metric_density(raw, old.voxel_size,
+                                                                 old.voxel_size / 2.0))
                 self.colour = nn.Parameter(upsample_table(self.colour, old))
                 occ = upsample_table(self.occupancy.float()[:, None], old)[:, 0] > 0
             self.geometry = old.upsampled()
             self.occupancy = occ
 
         def regrid(self, geometry: GridGeometry) -> None:
-            """Move the field onto another grid (tables resampled trilinearly; nodes outside
-            the old box become empty)."""
+            """Move the field onto another grid (tables resampled trilinearly, density per
+            metre kept; nodes outside the old box become empty)."""
             from .grid import corners
 
             new_d, new_c, new_o = [], [], []
@@ -144,7 +167,10 @@ def _build_module():
                     new_d.append(d)
                     new_c.append(lookup(self.colour, c))
                     new_o.append(self.occupied(c) & c.inside)
-            self.density = nn.Parameter(torch.cat(new_d))
+            with torch.no_grad():
+                raw = self._metric_density(torch.cat(new_d), self.geometry.voxel_size,
+                                           geometry.voxel_size)
+            self.density = nn.Parameter(raw)
             self.colour = nn.Parameter(torch.cat(new_c))
             self.occupancy = torch.cat(new_o)
             self.geometry = geometry
@@ -168,6 +194,35 @@ def _build_module():
                 v = table.reshape(*shape, table.shape[1])
                 total = total + sum(torch.diff(v, dim=a).pow(2).mean() for a in range(3))
             return total
+
+        def add_total_variation_grad(self, weight: float, slab_values: int = 1 << 21) -> None:
+            """Add ``weight`` times the gradient of :meth:`total_variation` to the tables'
+            ``.grad``, computed directly in slabs along x of about ``slab_values`` values (no
+            autograd graph: on a house-sized grid the graph's full-size temporaries cost more
+            than rendering the rays)."""
+            nx, ny, nz = self.geometry.shape
+            with torch.no_grad():
+                for table in (self.density, self.colour):
+                    c = table.shape[1]
+                    if table.grad is None:
+                        table.grad = torch.zeros_like(table)
+                    v = table.detach().view(nx, ny, nz, c)
+                    g = table.grad.view(nx, ny, nz, c)
+                    per_axis = [2.0 * weight / ((n - 1) * (nx * ny * nz // n) * c)
+                                for n in (nx, ny, nz)]
+                    slab = max(1, slab_values // (ny * nz * c))
+                    for x0 in range(0, nx, slab):
+                        x1 = min(x0 + slab, nx)
+                        vs, gs = v[x0:x1], g[x0:x1]
+                        for a, n in ((1, ny), (2, nz)):
+                            d = torch.diff(vs, dim=a).mul_(per_axis[a])
+                            gs.narrow(a, 1, n - 1).add_(d)
+                            gs.narrow(a, 0, n - 1).sub_(d)
+                        x1 = min(x1, nx - 1)
+                        if x1 > x0:
+                            d = (v[x0 + 1:x1 + 1] - v[x0:x1]).mul_(per_axis[0])
+                            g[x0 + 1:x1 + 1].add_(d)
+                            g[x0:x1].sub_(d)
 
     return RadianceField
 

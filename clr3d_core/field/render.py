@@ -1,9 +1,10 @@
 """Volume rendering of a :class:`~clr3d_core.field.model.RadianceField`.
 
 Samples are laid out densely per ray, ``[R, S]``, for compositing, but only the samples that
-matter are looked up (packed): a sample outside the grid or in unoccupied space is skipped
-before the density lookup, and a sample whose rendering weight is below
-``fast_alpha_threshold`` is skipped before the colour lookup (DVGO's low-alpha skipping).
+matter are looked up (packed): a sample outside the grid or in unoccupied space (its nearest
+node unoccupied) is skipped before its corners are even computed, and a sample whose rendering
+weight is below ``fast_alpha_threshold`` is skipped before the colour lookup (DVGO's low-alpha
+skipping).
 
 Two samplers feed the same compositor:
 
@@ -95,6 +96,14 @@ def march_samples(origins, dirs, bounds: np.ndarray, step_m: float, near: float,
     return t, steps, valid
 
 
+def _transmittance(alpha):
+    """(R, S + 1) transmittance in front of each sample (and behind the last) of alphas (R, S)."""
+    import torch
+
+    ones = torch.ones(alpha.shape[0], 1, device=alpha.device, dtype=alpha.dtype)
+    return torch.cumprod(torch.cat([ones, 1.0 - alpha + 1e-10], 1), 1)
+
+
 def composite(field, origins, dirs, t, step_m, valid=None, background: float = 0.0,
               fast_alpha_threshold: float = 1e-4) -> RenderOutput:
     """Alpha-composite samples ``t`` (R, S) of rays (origins, dirs (R, 3)) through ``field``.
@@ -106,16 +115,14 @@ def composite(field, origins, dirs, t, step_m, valid=None, background: float = 0
     r, s = t.shape
     geom = field.geometry
     pts = (origins[:, None, :] + dirs[:, None, :] * t[..., None]).reshape(-1, 3)
-    c = corners(geom, pts)
-    keep = c.inside & field.occupied(c)
+    keep = field.occupied_at(pts)
     if valid is not None:
         keep &= valid.reshape(-1)
     idx = keep.nonzero().squeeze(1)
-    ck = c.subset(idx)
+    ck = corners(geom, pts[idx])
     a = field.alpha(ck, step_m.reshape(-1)[idx] / geom.voxel_size)
     alpha = torch.zeros(r * s, device=t.device, dtype=a.dtype).index_put((idx,), a).view(r, s)
-    trans = torch.cumprod(torch.cat([torch.ones(r, 1, device=t.device, dtype=a.dtype),
-                                     1.0 - alpha + 1e-10], 1), 1)
+    trans = _transmittance(alpha)
     weights = alpha * trans[:, :-1]
     acc = weights.sum(1)
     w_flat = weights.reshape(-1)[idx]

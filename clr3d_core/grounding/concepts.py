@@ -109,7 +109,9 @@ class Grounder:
     cfg : :class:`GroundingConfig`.
 
     The vocabulary's logits ``features @ text.T / T`` (M, K) are computed once, so grounding a
-    newly typed concept costs one text embedding and one (M, D) x (D,) product.
+    newly typed concept costs one text embedding and one (R, D) x (D,) product, R being the
+    number of distinct feature rows (:func:`distinct_rows`): features pooled over superpoints
+    (:mod:`.superpoints`) share one row per segment, so R is the number of segments.
     """
 
     def __init__(self, features: np.ndarray, embed: Callable[[Sequence[str]], np.ndarray],
@@ -129,15 +131,25 @@ class Grounder:
             raise InputError(f"text embeddings are {self.text.shape}, expected "
                              f"({len(self.vocabulary)}, {feats.shape[1]}): the extractor of the "
                              f"features and of the text must be the same")
-        self.logits = feats @ self.text.T / np.float32(self.cfg.temperature)
-        # Per voxel, exp of the vocabulary logits relative to their maximum and their sum: a
-        # concept's rivals are the vocabulary minus a few "same concept" columns, so their
-        # softmax mass is the total minus those columns (no (M, K) exp per concept).
-        self._argmax = self.logits.argmax(1)
-        self._max = self.logits.max(1).astype(np.float64) if len(feats) else np.zeros(0)
-        self._exp = np.exp(self.logits - self._max[:, None])
+        # Voxels that share one feature (pooled over a superpoint) are scored once: ``_rep``
+        # (R, D) holds the distinct rows, ``_inverse`` (M,) maps voxels to them (None: R = M).
+        self._rep, self._inverse = distinct_rows(feats)
+        rep = self._rep
+        logits = rep @ self.text.T / np.float32(self.cfg.temperature)
+        self.logits = logits if self._inverse is None else logits[self._inverse]
+        # Per distinct row, exp of the vocabulary logits relative to their maximum and their
+        # sum: a concept's rivals are the vocabulary minus a few "same concept" columns, so
+        # their softmax mass is the total minus those columns (no (R, K) exp per concept).
+        self._logits = logits
+        self._argmax = logits.argmax(1)
+        self._max = logits.max(1).astype(np.float64) if len(rep) else np.zeros(0)
+        self._exp = np.exp(logits - self._max[:, None])
         self._exp_total = self._exp.sum(1)
-        self._nonzero = np.abs(feats).sum(1) > 0
+        self._nonzero = np.abs(rep).sum(1) > 0
+
+    def _per_voxel(self, values: np.ndarray) -> np.ndarray:
+        """Rows of the distinct features -> (M, ...) per voxel."""
+        return values if self._inverse is None else values[self._inverse]
 
     def _concept(self, concept: str) -> tuple[str, np.ndarray, np.ndarray, int]:
         """The normalised word, its (D,) text embedding, the (K,) bool "same concept" mask and
@@ -182,12 +194,12 @@ class Grounder:
     def ground(self, concept: str) -> ConceptScores:
         """Per-voxel probability of ``concept`` against the vocabulary, and FILTER's voxels."""
         word, t, same, named = self._concept(concept)
-        own = self._own_logits(self.features, t, named).astype(np.float64)
+        own = self._own_logits(self._rep, t, named).astype(np.float64)
         rival_mass = np.maximum(self._exp_total - self._exp[:, same].sum(1), 0.0)
         rival_max = self._max.copy()
         redo = same[self._argmax]  # rows whose best label is the concept itself: find the rival
         if redo.any():
-            sub = self.logits[redo][:, ~same]
+            sub = self._logits[redo][:, ~same]
             rival_max[redo] = sub.max(1) if sub.shape[1] else -np.inf
         top = np.maximum(own, self._max)
         mine = np.exp(own - top)
@@ -195,10 +207,11 @@ class Grounder:
         beats = own >= rival_max
         selected = beats & (prob >= self.cfg.threshold) & self._nonzero
         competitors = tuple(v for v, s in zip(self.vocabulary, same) if not s)
+        score = (self._rep @ t).astype(np.float32)
+        prob, selected, score = (self._per_voxel(x) for x in (prob, selected, score))
         log.debug("%r: %d of %d voxels (same concept as %s)", word, int(selected.sum()),
                   len(prob), [v for v, s in zip(self.vocabulary, same) if s])
-        return ConceptScores(word, prob, (self.features @ t).astype(np.float32), selected,
-                             self.cfg.threshold, competitors)
+        return ConceptScores(word, prob, score, selected, self.cfg.threshold, competitors)
 
     def filter(self, concept: str) -> np.ndarray:
         """FILTER(concept): (n,) int64 indices of the voxels of ``concept``."""
@@ -206,6 +219,38 @@ class Grounder:
 
     def label_voxels(self) -> np.ndarray:
         """(M,) int64 argmax vocabulary index per voxel (-1 where the feature is zero)."""
-        lab = self.logits.argmax(1).astype(np.int64)
+        lab = self._argmax.astype(np.int64)
         lab[~self._nonzero] = -1
-        return lab
+        return self._per_voxel(lab)
+
+
+def distinct_rows(features: np.ndarray, min_share: float = 0.5
+                  ) -> tuple[np.ndarray, np.ndarray | None]:
+    """The distinct rows of ``features`` (M, D) and the (M,) int64 index of each row's copy,
+    when they number at most ``min_share * M`` (else ``(features, None)``: nothing to gain).
+
+    Rows are grouped by a hash of their bits; the grouping is then checked
+    against every column and a row that differs from its group's first row keeps a row of its
+    own, so rows share a row only when exactly equal (NaN rows never do).
+    """
+    feats = np.ascontiguousarray(features, np.float32)
+    m = len(feats)
+    if m < 2 or feats.shape[1] == 0:
+        return feats, None
+    bits = feats.view(np.uint32)
+    mult = np.random.default_rng(0).integers(1, 2 ** 62, feats.shape[1], dtype=np.uint64) | 1
+    key = np.empty(m, np.uint64)
+    with np.errstate(over="ignore"):
+        for s in range(0, m, 8192):  # a wrapping (mod 2**64) hash of every row's bits
+            key[s:s + 8192] = bits[s:s + 8192].astype(np.uint64) @ mult
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    if len(first) > min_share * m:
+        return feats, None
+    inverse = inverse.reshape(-1).astype(np.int64)
+    rep = feats[first]
+    # rows whose hash collides with a different row's keep rows of their own
+    odd = np.flatnonzero((rep[inverse] != feats).any(1))
+    if len(odd):
+        inverse[odd] = len(rep) + np.arange(len(odd))
+        rep = np.concatenate([rep, feats[odd]])
+    return rep, inverse

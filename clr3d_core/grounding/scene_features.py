@@ -4,6 +4,12 @@ field, cached under ``SCENE/.clr3d/features/<extractor>.npz``.
 The field is the scene's checkpoint (``SCENE/.clr3d/field/field.npz``) when present, else it is
 fitted with a preset and saved there. The grid is reused while the checkpoint file and the
 extraction settings are unchanged (a ``.json`` beside the grid records them).
+
+Unless asked not to, the fused features are then pooled over the field's superpoints
+(:mod:`clr3d_core.grounding.superpoints`): every voxel takes its segment's pooled feature, so the
+labels of one surface patch agree. The segments are cached beside the grid
+(``<extractor>_superpoints.npz``, keyed by the grid's key and the
+:class:`~clr3d_core.grounding.superpoints.SuperpointConfig`); the per-voxel grid stays as it was.
 """
 
 from __future__ import annotations
@@ -14,8 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..jobs import CancelToken, Progress
+from ..jobs import CancelToken, Progress, check
 from ..storage import write_json
+from .superpoints import (SuperpointConfig, Superpoints, field_superpoints, pool_features,
+                          superpoint_preset)
 
 log = logging.getLogger(__name__)
 
@@ -38,12 +46,21 @@ class ExtractedMaps:
 
 @dataclass
 class SceneFeatures:
-    """The fused grid, the field it lives in and what was done to get them."""
+    """The grid to ground in, the field it lives in and what was done to get them.
+
+    grid : the :class:`~clr3d_core.features.fusion.FeatureGrid` to ground in: the fused
+        features pooled over ``superpoints`` (or the fused grid itself when pooling is off).
+    fused : the per-voxel fused grid (the same object as ``grid`` when pooling is off).
+    superpoints : the :class:`~clr3d_core.grounding.superpoints.Superpoints` of the grid's
+        voxels, or None.
+    """
 
     grid: object
     field: object
     config: object
     notes: tuple[str, ...]
+    fused: object = None
+    superpoints: object = None
 
 
 def _key(ckpt, extractor_name: str, stride: int) -> dict:
@@ -56,18 +73,24 @@ def _key(ckpt, extractor_name: str, stride: int) -> dict:
 
 def scene_features(scene, extractor, extractor_name: str, stride: int, preset_name: str = "fast",
                    iterations: int | None = None, progress: Progress | None = None,
-                   cancel: CancelToken | None = None) -> SceneFeatures:
-    """Load or build the scene's feature grid for ``extractor`` (see the module docstring)."""
+                   cancel: CancelToken | None = None,
+                   superpoints: SuperpointConfig | None = None) -> SceneFeatures:
+    """Load or build the scene's feature grid for ``extractor`` and pool it over superpoints
+    (see the module docstring). ``superpoints``: the over-segmentation (the extractor's
+    :func:`~clr3d_core.grounding.superpoints.superpoint_preset` when None; ``enabled=False``:
+    per-voxel features)."""
     from ..features import fuse_features, load_feature_grid, save_feature_grid
     from ..field import frame_data_from_scene
     from ..field.scene_field import scene_field
 
+    sp_cfg = superpoints or superpoint_preset(extractor_name)
     sf = scene_field(scene, preset_name, iterations, progress=progress, cancel=cancel)
     field, cfg, ckpt = sf.field, sf.config, sf.checkpoint
     notes = [sf.note]
     path = scene.output_dir / "features" / f"{extractor_name}.npz"
     meta = path.with_suffix(".json")
     key = _key(ckpt, extractor_name, stride)
+    grid = None
     if path.is_file() and meta.is_file():
         try:
             same = json.loads(meta.read_text()) == key
@@ -75,14 +98,68 @@ def scene_features(scene, extractor, extractor_name: str, stride: int, preset_na
             same = False
         if same:
             notes.append(f"reused the feature grid {path}")
-            return SceneFeatures(load_feature_grid(path), field, cfg, tuple(notes))
-    data = frame_data_from_scene(scene)
-    grid = fuse_features(field.cpu(), data, ExtractedMaps(scene, extractor), cfg,
-                         progress=progress, cancel=cancel)
-    save_feature_grid(path, grid)
-    write_json(meta, key)
-    notes.append(f"fused {extractor_name} features into {len(grid.rows)} voxels -> {path}")
-    return SceneFeatures(grid, field, cfg, tuple(notes))
+            grid = load_feature_grid(path)
+    if grid is None:
+        data = frame_data_from_scene(scene)
+        grid = fuse_features(field.cpu(), data, ExtractedMaps(scene, extractor), cfg,
+                             progress=progress, cancel=cancel)
+        save_feature_grid(path, grid)
+        write_json(meta, key)
+        notes.append(f"fused {extractor_name} features into {len(grid.rows)} voxels -> {path}")
+    if not sp_cfg.enabled:
+        return SceneFeatures(grid, field, cfg, tuple(notes), grid, None)
+    sp_path = path.with_name(f"{extractor_name}_superpoints.npz")
+    sp_key = {**key, "superpoints": sp_cfg.key(), "rows": int(len(grid.rows)), "sp_version": 2}
+    sp = _read_superpoints(sp_path, sp_key, len(grid.rows))
+    if sp is None:
+        check(cancel)
+        probs = _label_distribution(grid.features, extractor) if sp_cfg.feature_weight else None
+        sp = field_superpoints(field.cpu(), grid.rows, probs, sp_cfg)
+        _write_superpoints(sp_path, sp_key, sp)
+        notes.append(f"over-segmented {len(grid.rows)} voxels into {sp.count} superpoints "
+                     f"-> {sp_path}")
+    else:
+        notes.append(f"reused the superpoints {sp_path}")
+    from ..features.fusion import FeatureGrid
+
+    pooled = FeatureGrid(grid.geometry, grid.rows, pool_features(grid.features, sp, grid.weight),
+                         grid.weight)
+    return SceneFeatures(pooled, field, cfg, tuple(notes), grid, sp)
+
+
+def _label_distribution(features: np.ndarray, extractor) -> np.ndarray:
+    """(M, K) float32 softmax of the grounding classifier over the default vocabulary (the
+    superpoints' feature term)."""
+    from .concepts import GroundingConfig, default_vocabulary
+
+    text = np.asarray(extractor.text_embeddings(list(default_vocabulary())), np.float32)
+    logits = np.asarray(features, np.float32) @ text.T / np.float32(GroundingConfig().temperature)
+    e = np.exp(logits - logits.max(1, keepdims=True))
+    return e / e.sum(1, keepdims=True)
+
+
+def _write_superpoints(path, key: dict, sp: Superpoints) -> None:
+    from ..storage import write_npz
+
+    write_npz(path, meta=np.frombuffer(json.dumps(key).encode(), np.uint8),
+              segment=sp.segment.astype(np.int32))
+
+
+def _read_superpoints(path, key: dict, n: int) -> Superpoints | None:
+    """The cached superpoints of :func:`_write_superpoints`, or None when missing or stale."""
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if json.loads(z["meta"].tobytes().decode()) != key:
+                return None
+            seg = z["segment"].astype(np.int64)
+    except (OSError, ValueError, KeyError) as exc:
+        log.warning("ignoring an unreadable superpoint cache %s (%s)", path, exc)
+        return None
+    if seg.shape != (n,) or (n and (seg.min() < 0)):
+        return None
+    return Superpoints(seg, int(seg.max()) + 1 if n else 0)
 
 
 def heatmap(image: np.ndarray, depth: np.ndarray, K: np.ndarray, c2w: np.ndarray, grid,

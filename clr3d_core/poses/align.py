@@ -247,3 +247,40 @@ def estimate_gravity(c2ws: np.ndarray, points: np.ndarray, *, max_flatness: floa
     if floor is not None and floor.normal @ up > np.cos(np.radians(max_floor_disagreement_deg)):
         up, source = floor.normal, "floor plane"
     return Gravity(rotation=rotation_between(up, Z_UP), up=up, source=source, floor=floor)
+
+
+def wall_yaw(points_xy: np.ndarray, bins: int = 256) -> float:
+    """The turn about the up axis that lines walls up with the x and y axes (Manhattan world).
+
+    points_xy : (n, 2) horizontal coordinates of sparse points (already gravity-aligned, any
+    unit). Points on a wall project onto a line; once the walls lie along x and y, the
+    histograms of the x and of the y coordinates are most peaked. Returns the angle ``a``
+    (radians, in [0, pi/2)) maximising the sum of squared histogram counts of the points
+    rotated by ``-a`` (1 degree steps, then 0.05 degree steps around the best); 0 for fewer
+    than 10 points.
+    """
+    p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+    if len(p) < 10:
+        return 0.0
+    p = p - np.median(p, axis=0)
+    lo, hi = np.percentile(p, [1, 99], axis=0)
+    extent = float(np.max(hi - lo)) * 1.2 + 1e-12
+    edges = np.linspace(-extent, extent, 2 * bins + 1)
+
+    def score(a: float) -> float:
+        c, s = np.cos(a), np.sin(a)
+        x = p[:, 0] * c + p[:, 1] * s
+        y = -p[:, 0] * s + p[:, 1] * c
+        return float((np.histogram(x, edges)[0] ** 2).sum() + (np.histogram(y, edges)[0] ** 2).sum())
+
+    coarse = np.radians(np.arange(0.0, 90.0, 1.0))
+    best = coarse[int(np.argmax([score(a) for a in coarse]))]
+    fine = best + np.radians(np.arange(-1.0, 1.0001, 0.05))
+    best = float(fine[int(np.argmax([score(a) for a in fine]))])
+    return best % (np.pi / 2)
+
+
+def yaw_rotation(angle: float) -> np.ndarray:
+    """(3, 3) rotation by ``angle`` radians about +z."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

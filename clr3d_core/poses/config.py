@@ -63,6 +63,14 @@ class PosesConfig:
                                                     "unknown, retry with these focal guesses (in "
                                                     "units of the larger image side; 0.5 is a 90 "
                                                     "degree field of view)")
+    ba_global_ratio: float = option(
+        1.4, "mapper: run global bundle adjustment when the registered images or points have "
+             "grown by this factor since the last one (COLMAP's default 1.1; 1.4 maps the 100-view "
+             "rooms about twice as fast with the same final accuracy)")
+    ba_global_max_iterations: int = option(30, "mapper: most solver iterations of one global "
+                                               "bundle adjustment (COLMAP: unlimited)")
+    ba_local_max_iterations: int = option(20, "mapper: most solver iterations of one local bundle "
+                                              "adjustment (COLMAP: unlimited)")
     retry_below: float = option(
         0.5, "mapper: fraction of the images below which mapping is retried")
     max_mapping_seconds: float = option(
@@ -70,6 +78,11 @@ class PosesConfig:
                "what it registered (<= 0: no limit)")
     refine_intrinsics: str = option("auto", "'auto': refine focal length and radial distortion "
                                             "only when the intrinsics were guessed; 'yes'; 'no'")
+    align_walls: bool = option(
+        True, "turn the world about z so that the dominant wall directions lie along x and y "
+              "(Manhattan alignment): object boxes, which are axis-aligned, then fit the objects "
+              "as tightly as in a ground-truth frame (a 45 degree turn cost 16 points of question "
+              "accuracy on a generated room)")
     scale_source: str = option("auto", "metric scale: 'auto' (depth if the folder has it, else "
                                        "camera_height if given, else scale if given, else none), "
                                        "'depth', 'camera-height', 'scale' or 'none'")
@@ -97,8 +110,11 @@ class PosesConfig:
         if self.scale_source == "scale" and self.scale is None:
             raise InputError("scale source 'scale' needs a scale (--scale)")
         if min(self.max_features, self.min_inliers, self.init_min_inliers,
-               self.abs_pose_min_inliers, self.sequential_overlap, self.mapping_attempts) < 1:
-            raise InputError("feature and inlier counts must be >= 1")
+               self.abs_pose_min_inliers, self.sequential_overlap, self.mapping_attempts,
+               self.ba_global_max_iterations, self.ba_local_max_iterations) < 1:
+            raise InputError("feature and inlier counts and iteration limits must be >= 1")
+        if not self.ba_global_ratio > 1.0:
+            raise InputError(f"ba_global_ratio must be > 1, got {self.ba_global_ratio}")
 
     def replace(self, **changes) -> "PosesConfig":
         return dataclasses.replace(self, **changes)

@@ -11,8 +11,9 @@ writes, without touching the images:
   ``{"up_axis": "z", "metric_scale": 1.0}`` so that the folder loads as metric;
 * ``.clr3d/poses/`` — COLMAP's database and raw models and ``report.json`` (the result).
 
-The world of the written poses: z up, the floor (when found) at z = 0, the cameras' mean
-position at x = y = 0, metres when the scale is metric. When the folder's ``scene.json`` states
+The world of the written poses: z up, the walls along x and y (``align_walls``), the floor
+(when found) at z = 0, the cameras' mean position at x = y = 0, metres when the scale is
+metric. When the folder's ``scene.json`` states
 ``up_axis``/``metric_scale``, the written poses are expressed so that the loader's conversion
 gives that world back. Existing poses are only replaced with ``force``.
 """
@@ -35,7 +36,7 @@ from ..jobs import CancelToken, Progress, check
 from ..scene.folder import (COLMAP_MODEL_DIR, IMAGES_DIR, OUTPUT_DIR, SCENE_JSON, TRANSFORMS_JSON,
                             depth_beside, detect_layout, load_scene)
 from ..scene.structures import Frame, SceneData
-from .align import Gravity, Sim3, estimate_gravity
+from .align import Gravity, Sim3, estimate_gravity, wall_yaw, yaw_rotation
 from .config import PosesConfig
 from .scale import MetricScale, choose_scale, scale_from_camera_height, scale_from_depth
 from .sfm import SfmModel, matcher_for, run_sfm
@@ -74,6 +75,7 @@ class PosesResult:
     points: int
     up_source: str
     floor_found: bool
+    wall_yaw_deg: float
     scale: MetricScale
     sim3: Sim3
     matcher: str
@@ -97,7 +99,8 @@ class PosesResult:
             "scale_source": self.scale.source, "metres_per_unit": self.scale.metres_per_unit,
             "scale_samples": self.scale.samples, "scale_spread": round(self.scale.spread, 4),
             "metric": self.scale.metric, "up_source": self.up_source,
-            "floor_found": self.floor_found, "unregistered": list(self.unregistered),
+            "floor_found": self.floor_found, "wall_yaw_deg": round(self.wall_yaw_deg, 2),
+            "unregistered": list(self.unregistered),
             "model_sizes": list(self.model_sizes), "points": self.points,
             "matcher": self.matcher, "intrinsics_refined": self.intrinsics_refined,
             "focal_px": None if k is None else round(0.5 * (k.fx + k.fy), 3),
@@ -154,13 +157,35 @@ def _depth_paths(scene: SceneData) -> list[Path | None]:
     return out
 
 
+SEMANTIC_DIR = "semantic"
+"""Instance-id maps beside ``images/`` (``semantic/<image stem>.png``), as the generator writes
+them; found for frames whose layout lists none, and written into ``transforms.json``."""
+
+
+def _semantic_paths(scene: SceneData) -> list[Path | None]:
+    """Each frame's semantic map: the layout's, else ``semantic/<stem>.png`` beside ``images/``."""
+    out = []
+    for f in scene.frames:
+        path = f.semantic_path
+        if path is None:
+            candidate = scene.root / SEMANTIC_DIR / f"{Path(f.image_path).stem}.png"
+            path = candidate if candidate.is_file() else None
+        if path is not None and not path.resolve().is_relative_to(scene.root):
+            raise SceneError(f"frame {f.index}: semantic map links to a file outside the scene "
+                             f"folder {scene.root}", path)
+        out.append(path)
+    return out
+
+
 def _world_transform(gravity: Gravity, scale: MetricScale, c2w: np.ndarray, points: np.ndarray,
-                     camera_height: float | None) -> Sim3:
-    """Reconstruction -> CLR3D world: rotate up onto +z, scale, then put the floor at z = 0
-    (else the cameras at ``camera_height``, else the 2nd percentile of the points at z = 0)
-    and the cameras' mean at x = y = 0."""
+                     camera_height: float | None, yaw: float = 0.0) -> Sim3:
+    """Reconstruction -> CLR3D world: rotate up onto +z, turn by ``-yaw`` about z (walls along
+    x and y, see :func:`~.align.wall_yaw`), scale, then put the floor at z = 0 (else the
+    cameras at ``camera_height``, else the 2nd percentile of the points at z = 0) and the
+    cameras' mean at x = y = 0."""
     s = scale.metres_per_unit
-    rotated = Sim3(s, gravity.rotation, np.zeros(3))
+    rotation = yaw_rotation(-yaw) @ gravity.rotation
+    rotated = Sim3(s, rotation, np.zeros(3))
     centres = rotated.apply(c2w[:, :3, 3])
     if gravity.floor is not None:
         z0 = s * float(gravity.floor.offset * (gravity.rotation @ gravity.floor.normal)[2])
@@ -171,7 +196,7 @@ def _world_transform(gravity: Gravity, scale: MetricScale, c2w: np.ndarray, poin
     else:
         z0 = float(np.min(centres[:, 2]))
     mean = centres.mean(axis=0)
-    return Sim3(s, gravity.rotation, -np.array([mean[0], mean[1], z0]))
+    return Sim3(s, rotation, -np.array([mean[0], mean[1], z0]))
 
 
 def _file_transform(root: Path) -> tuple[Sim3, tuple[str, ...]]:
@@ -239,6 +264,7 @@ def estimate_poses(scene_root: str | Path, cfg: PosesConfig | None = None,
     names = _image_names(scene)
     camera, refine = _shared_camera(scene, cfg)
     depth_paths = _depth_paths(scene)
+    semantic_paths = _semantic_paths(scene)
     work = root / OUTPUT_DIR / WORK_DIR
     by_name = {n: i for i, n in enumerate(names)}
 
@@ -286,7 +312,10 @@ def estimate_poses(scene_root: str | Path, cfg: PosesConfig | None = None,
         notes.append(f"the reconstruction disagrees with the depth maps (depth ratios deviate by "
                      f"{scale.spread:.0%} from their median): these poses are probably wrong")
         log.warning("%s: %s", root, notes[-1])
-    world = _world_transform(gravity, scale, model.c2w, model.points, cfg.camera_height)
+    yaw = 0.0
+    if cfg.align_walls and len(model.points):
+        yaw = wall_yaw((model.points @ gravity.rotation.T)[:, :2])
+    world = _world_transform(gravity, scale, model.c2w, model.points, cfg.camera_height, yaw)
     to_file, file_notes = _file_transform(root)
     notes.extend(file_notes)
     to_file = to_file.compose(world)
@@ -297,7 +326,7 @@ def estimate_poses(scene_root: str | Path, cfg: PosesConfig | None = None,
         f = scene.frames[row]
         frames.append(Frame(index=j, name=f.name, image_path=f.image_path,
                             intrinsics=model.intrinsics, c2w=to_file.apply_pose(model.c2w[j]),
-                            depth_path=depth_paths[row], semantic_path=f.semantic_path,
+                            depth_path=depth_paths[row], semantic_path=semantic_paths[row],
                             capture_point=f.capture_point))
     written = _write_outputs(root, model, to_file, frames, scale, force)
     if scale.metric and root / SCENE_JSON in written:
@@ -308,7 +337,7 @@ def estimate_poses(scene_root: str | Path, cfg: PosesConfig | None = None,
         root=root, frames=world_frames, total=len(names), unregistered=unregistered,
         model_sizes=model.model_sizes, reprojection_error_px=model.reprojection_error_px,
         points=int(len(model.points)), up_source=gravity.source,
-        floor_found=gravity.floor is not None, scale=scale, sim3=world,
+        floor_found=gravity.floor is not None, wall_yaw_deg=float(np.degrees(yaw)), scale=scale, sim3=world,
         matcher=matcher_for(cfg, len(names)), intrinsics_refined=refine,
         seconds=time.perf_counter() - t_start, stage_seconds=model.seconds,
         written=written, notes=tuple(notes))

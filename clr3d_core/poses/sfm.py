@@ -38,6 +38,9 @@ SMALL_IMAGE_PX = 160
 """Images up to this size (larger side) are upsampled 4x for SIFT by default, else 2x."""
 MIN_RETRY_SECONDS = 5.0
 """A mapping retry starts only with at least this much of the mapping time budget left."""
+FIRST_ATTEMPT_SHARE = 0.7
+"""The first mapping attempt may use this fraction of the mapping time budget (when retries
+are allowed); the retries share the rest."""
 
 
 @dataclass(frozen=True)
@@ -236,6 +239,10 @@ def _mapping_options(cfg: PosesConfig, refine_intrinsics: bool, strictness: int)
     options.ba_refine_focal_length = refine_intrinsics
     options.ba_refine_extra_params = refine_intrinsics
     options.ba_refine_principal_point = False
+    options.ba_global_frames_ratio = cfg.ba_global_ratio
+    options.ba_global_points_ratio = cfg.ba_global_ratio
+    options.ba_global_max_num_iterations = cfg.ba_global_max_iterations
+    options.ba_local_max_num_iterations = cfg.ba_local_max_iterations
     options.mapper.init_min_num_inliers = cfg.init_min_inliers * k
     options.mapper.init_min_tri_angle = cfg.init_min_tri_angle * k
     options.mapper.abs_pose_min_num_inliers = cfg.abs_pose_min_inliers * k
@@ -277,8 +284,10 @@ def _map(database: Path, image_dir: Path, models: Path, n: int, camera: Intrinsi
             left = cfg.max_mapping_seconds - (time.perf_counter() - t0)
             if attempt > 0 and left < MIN_RETRY_SECONDS:
                 break
-            # an attempt may use its share of what is left (a failing one can be slow)
-            options.max_runtime_seconds = int(math.ceil(left / (attempts - attempt)))
+            # the first attempt may use most of the budget (a good model of 100 views needs
+            # it); a retry its share of what is left (a failing one can be slow)
+            share = FIRST_ATTEMPT_SHARE if attempt == 0 else 1.0 / (attempts - attempt)
+            options.max_runtime_seconds = int(math.ceil(left * (share if attempts > 1 else 1)))
         if refine_intrinsics and attempt > 0:
             _set_focal(database, focal_retries[attempt - 1])
         out = models / str(attempt)

@@ -4,8 +4,8 @@ The ``.npz`` holds the arrays (voxel points/labels/instances and the labelled me
 ``.json`` the tables (label names, instances, rooms, notes) and the *key* the result was built
 for: the field checkpoint's size and modification time (``{"checkpoint": null}`` when the scene
 has no checkpoint, e.g. a prepared scene built directly from voxels), the features (and the
-identity of their weights, :func:`~clr3d_core.features.extractors.extractor_key`), the method
-and the format version. :func:`load_prepared` returns None when the files are missing,
+identity of their weights, :func:`~clr3d_core.features.extractors.extractor_key`), the method,
+the superpoint pooling settings of the features and the format version. :func:`load_prepared` returns None when the files are missing,
 unreadable or built for another key, so a stale cache is rebuilt rather than trusted.
 Arrays are read with ``allow_pickle=False``.
 """
@@ -43,11 +43,12 @@ def current_key(scene_root: str | Path, features: str, method: str) -> dict:
     from ..features.extractors import extractor_key
     from ..field.checkpoint import checkpoint_path
     from ..field.scene_field import checkpoint_key
+    from ..grounding.superpoints import superpoint_preset
 
     ckpt = checkpoint_path(scene_root)
     field = checkpoint_key(ckpt) if ckpt.is_file() else {"checkpoint": None}
     return {**field, **extractor_key(features), "features": features, "method": method,
-            "version": FORMAT_VERSION}
+            "superpoints": superpoint_preset(features).key(), "version": FORMAT_VERSION}
 
 
 def save_prepared(prepared: PreparedScene) -> Path:

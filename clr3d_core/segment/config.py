@@ -27,8 +27,17 @@ class SegmentConfig:
         1.5, "DBSCAN radius in voxels, L1 metric on voxel indices (paper: 1.5)")
     dbscan_min_samples: int = option(2, "DBSCAN core-point neighbourhood size, the point itself "
                                         "included (paper: 2)")
-    link_gap: int = option(1, "default method: nodes up to this many empty voxels apart belong to "
-                              "one cluster (0: 26-connectivity; odd values only)")
+    link_gap: int = option(1, "default method: nodes this many empty voxels apart, and one more, "
+                              "belong to one cluster (each node is dilated by (link_gap + 1) / 2 "
+                              "voxels; 0: 26-connectivity; odd values only)")
+    merge_gap: float = option(
+        0.3, "default method: a partial fragment (see part_fraction) joins the nearest fragment "
+             "of its label up to this far away, metres between nearest nodes, when the two "
+             "together still fit one instance of the category (a table top and its pedestal, "
+             "a chair cut by a strip of unseen voxels); 0 turns the rule off")
+    part_fraction: float = option(
+        0.6, "default method: a fragment whose footprint is below this times the category's "
+             "median single-instance footprint is partial: it may merge (merge_gap)")
     min_voxels: int = option(6, "default method: clusters with fewer nodes are dropped as noise")
     noise_area_fraction: float = option(0.3, "default method: clusters whose footprint is smaller "
                                              "than this fraction of the category's smallest usual "
@@ -36,9 +45,20 @@ class SegmentConfig:
     keep_area: float = option(
         0.1, "default method: clusters with at least this footprint, square metres, are never "
              "dropped as noise (a large object seen only in part)")
-    split_margin: float = option(1.25, "default method: a cluster is split only when its footprint "
-                                       "exceeds this times the largest typical single-instance "
-                                       "footprint of its category")
+    split_margin: float = option(1.25, "default method: a cluster is one instance while its "
+                                       "footprint is at most this times the largest typical "
+                                       "single-instance footprint of its category (and its long "
+                                       "side within extent_margin); larger ones are split")
+    extent_margin: float = option(
+        1.35, "default method: a cluster whose footprint's long side exceeds this times the "
+              "category's longest usual single-instance side is not one instance (two pillows "
+              "end to end), and fragments whose union would be longer do not merge; wider than "
+              "split_margin because a long side learnt from a few instances is often exceeded")
+    small_cells: int = option(
+        50, "default method: categories whose median single-instance footprint covers fewer "
+            "lattice cells than this (books, cups, pictures) split a cluster into the fewest "
+            "parts that each fit one instance, not into round(area / median) parts: their "
+            "footprint is mostly its boundary ring, so areas of touching instances do not add up")
     max_split: int = option(12, "default method: most instances one cluster is split into")
     skip_labels: tuple[str, ...] = option(STRUCTURE_LABELS, "labels not segmented into object "
                                                             "instances (the building's structure)")
@@ -73,6 +93,10 @@ class SegmentConfig:
             raise InputError("dbscan_eps must be positive and dbscan_min_samples at least 1")
         if self.link_gap < 0 or (self.link_gap > 0 and self.link_gap % 2 == 0):
             raise InputError(f"link_gap must be 0 or odd, got {self.link_gap}")
+        if self.extent_margin <= 0:
+            raise InputError(f"extent_margin must be positive, got {self.extent_margin}")
+        if self.merge_gap < 0 or self.part_fraction < 0:
+            raise InputError("merge_gap and part_fraction must not be negative")
         if self.min_voxels < 1 or self.max_split < 1:
             raise InputError("min_voxels and max_split must be at least 1")
         if self.door_width <= 0 or self.min_room_area < 0:

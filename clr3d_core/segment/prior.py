@@ -57,10 +57,31 @@ def footprint_area(points: np.ndarray, cell: float) -> float:
     return float(len(footprint_cells(points, cell))) * cell * cell
 
 
+def cells_extent(cells: np.ndarray, cell: float) -> float:
+    """Long side, metres, of footprint ``cells`` (k, 2) int64: the long side of the smallest
+    rectangle around the cells among orientations 7.5° apart, plus one cell (an object turned
+    45° measures its own long side, not its box's diagonal)."""
+    c = np.asarray(cells, np.float64)
+    if len(c) == 0:
+        return 0.0
+    ang = np.deg2rad(np.arange(0.0, 90.0, 7.5))
+    t = c @ np.stack([np.cos(ang), np.sin(ang)])  # (k, a) along each direction
+    u = c @ np.stack([-np.sin(ang), np.cos(ang)])  # (k, a) across it
+    du, dt = np.ptp(u, 0) + 1.0, np.ptp(t, 0) + 1.0
+    best = int(np.argmin(du * dt))
+    return float(max(du[best], dt[best])) * cell
+
+
+def footprint_extent(points: np.ndarray, cell: float) -> float:
+    """Long side, metres, of the footprint of ``points`` (n, 3) world (see :func:`cells_extent`)."""
+    return cells_extent(footprint_cells(points, cell), cell)
+
+
 @dataclass(frozen=True)
 class SizePrior:
     """Footprint of one instance per category: ``median``, ``largest`` and ``smallest`` usual
-    area, m².
+    area, m², and ``longest``, the largest usual long side of a footprint, metres
+    (:func:`footprint_extent`; categories without it are judged by area alone).
 
     Learnt from measurements, ``largest`` is the largest single-instance footprint seen: a
     cluster no larger than that (times a margin) is never split, so categories whose sizes vary
@@ -71,6 +92,7 @@ class SizePrior:
     largest: dict[str, float] = field(default_factory=dict)
     source: str = "typical sizes"
     smallest: dict[str, float] = field(default_factory=dict)
+    longest: dict[str, float] = field(default_factory=dict)
 
     def small(self, label: str) -> float:
         """The smallest usual single footprint of ``label`` (half the median when unknown)."""
@@ -84,26 +106,32 @@ class SizePrior:
 
     @staticmethod
     def from_instances(footprints: dict[str, list[float]], source: str = "learnt",
-                       fallback: "SizePrior | None" = None) -> "SizePrior":
+                       fallback: "SizePrior | None" = None,
+                       extents: dict[str, list[float]] | None = None) -> "SizePrior":
         """A prior from measured single-instance footprints per label (m²): the median, the
-        largest and the smallest; labels with no measurement keep ``fallback``'s values (the
-        typical prior by default)."""
+        largest and the smallest, and from their long sides (``extents``, metres) the largest;
+        labels with no measurement keep ``fallback``'s values (the typical prior by default)."""
         fb = SizePrior.typical() if fallback is None else fallback
         median, largest, smallest = dict(fb.median), dict(fb.largest), dict(fb.smallest)
+        longest = dict(fb.longest)
         for label, areas in footprints.items():
             a = np.asarray([x for x in areas if x > 0], np.float64)
             if len(a):
                 median[label] = float(np.median(a))
                 largest[label] = float(a.max())
                 smallest[label] = float(a.min())
-        return SizePrior(median, largest, source, smallest)
+        for label, sides in (extents or {}).items():
+            e = [x for x in sides if x > 0]
+            if e and label in median:
+                longest[label] = float(max(e))
+        return SizePrior(median, largest, source, smallest, longest)
 
     def knows(self, label: str) -> bool:
         return label in self.median
 
     def to_dict(self) -> dict:
         return {"source": self.source, "median": self.median, "largest": self.largest,
-                "smallest": self.smallest}
+                "smallest": self.smallest, "longest": self.longest}
 
     @staticmethod
     def from_dict(d: dict, path: str | Path | None = None) -> "SizePrior":
@@ -111,14 +139,16 @@ class SizePrior:
             med = {str(k): float(v) for k, v in d["median"].items()}
             big = {str(k): float(v) for k, v in d["largest"].items()}
             small = {str(k): float(v) for k, v in d.get("smallest", {}).items()}
+            long = {str(k): float(v) for k, v in d.get("longest", {}).items()}
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise InputError(f"not a size prior ({exc}); expected {{'median': {{label: m2}}, "
                              f"'largest': {{label: m2}}}}", path) from exc
-        if set(med) != set(big) or not set(small) <= set(med) or \
-                any(v <= 0 for v in (*med.values(), *big.values(), *small.values())):
+        if set(med) != set(big) or not (set(small) | set(long)) <= set(med) or \
+                any(v <= 0 for v in (*med.values(), *big.values(), *small.values(),
+                                     *long.values())):
             raise InputError("a size prior needs positive 'median' and 'largest' areas for the "
                              "same labels", path)
-        return SizePrior(med, big, str(d.get("source", "file")), small)
+        return SizePrior(med, big, str(d.get("source", "file")), small, long)
 
     @staticmethod
     def load(path: str | Path) -> "SizePrior":

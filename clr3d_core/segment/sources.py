@@ -5,8 +5,11 @@
   per-pixel labels — from the semantic masks (one-hot of each pixel's instance label, plus a
   "no label" channel: the paper's "w/ Semantic" setting) or from the ``lseg`` pixel encoder
   (argmax against the text embeddings of the label names) — fused into the occupied voxels
-  (:func:`clr3d_core.features.fuse_features`); each node takes its argmax label, and its density
-  is the one-voxel alpha ``1 - exp(-sigma)`` in [0, 1], so the paper's threshold 0.5 applies.
+  (:func:`clr3d_core.features.fuse_features`); the fused label scores are pooled over the
+  field's superpoints (:mod:`clr3d_core.grounding.superpoints`: every voxel of a segment takes
+  the segment's rendering-weighted mean scores), each node takes its argmax label, and its
+  density is the one-voxel alpha ``1 - exp(-sigma)`` in [0, 1], so the paper's threshold 0.5
+  applies.
   The semantic masks are labelled with the scene's own label names; ``lseg`` reads no ground
   truth and labels with :func:`~clr3d_core.grounding.concepts.default_vocabulary`.
 * ``mesh`` — a diagnostic that measures the segmentation algorithms alone: the ground-truth
@@ -176,7 +179,7 @@ class LsegLabelMaps(OneHotMaps):
 def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None,
                  voxel_size: float | None = None, stride: int = 1, device: str = "cpu",
                  features: str = "semantic", progress: Progress | None = None,
-                 cancel: CancelToken | None = None) -> LabelledScene:
+                 cancel: CancelToken | None = None, superpoints=None) -> LabelledScene:
     """The ``field`` source (see the module docstring).
 
     When the scene has no field checkpoint, one is fitted with preset ``preset_name`` (its
@@ -185,11 +188,16 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     file is unchanged. ``features`` is
     ``semantic`` (the semantic masks, subsampled by ``stride``) or ``lseg`` (the trained pixel
     encoder's per-pixel argmax over the scene's label names; needs its shipped weights).
+    ``superpoints`` is the :class:`~clr3d_core.grounding.superpoints.SuperpointConfig` of the
+    pooling (:func:`~clr3d_core.grounding.superpoints.superpoint_preset` of ``features`` when
+    None; ``enabled=False``: per-voxel argmax).
     """
     from ..features import fuse_features
     from ..field import checkpoint_path, frame_data_from_scene
     from ..field.scene_field import scene_field
+    from ..grounding.superpoints import field_superpoints, pooled_per_voxel, superpoint_preset
 
+    sp_cfg = superpoints or superpoint_preset(features)
     if features not in ("semantic", "lseg"):
         raise InputError(f"unknown pixel features {features!r}; choose semantic or lseg")
     if features == "semantic" and not scene.has_semantic:
@@ -198,7 +206,7 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     labels = _labels_of(scene) if features == "semantic" else {}
     ckpt = checkpoint_path(scene.root)
     cache = scene.output_dir / "segment" / f"voxels_{features}.npz"
-    cached = _read_cache(cache, ckpt, stride, features)
+    cached = _read_cache(cache, ckpt, stride, features, sp_cfg)
     if cached is not None:
         return LabelledScene(cached, "field", None, (f"reused the fused labels {cache}",))
     data = frame_data_from_scene(scene)
@@ -216,37 +224,41 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
         maps = LsegLabelMaps(scene, names, max(stride, 2))
     grid = fuse_features(field.cpu(), data, maps, cfg,
                          progress=progress, cancel=cancel)
-    scores = grid.features[:, :len(names)]
-    lab = scores.argmax(1).astype(np.int64)
-    lab[grid.features.argmax(1) == len(names)] = -1
+    scores = grid.features
+    if sp_cfg.enabled:
+        sp = field_superpoints(field.cpu(), grid.rows, grid.features, sp_cfg)
+        scores = pooled_per_voxel(grid.features, sp, grid.weight)
+        notes.append(f"pooled the fused labels over {sp.count} superpoints")
+    lab = scores[:, :len(names)].argmax(1).astype(np.int64)
+    lab[scores.argmax(1) == len(names)] = -1
     sigma = field.node_sigma().reshape(-1).cpu().numpy()[grid.rows]
     density = (1.0 - np.exp(-sigma)).astype(np.float32)
     vox = VoxelLabels(grid.points(), grid.geometry.voxel_size, lab, names, density)
-    _write_cache(cache, ckpt, stride, features, vox)
+    _write_cache(cache, ckpt, stride, features, sp_cfg, vox)
     return LabelledScene(vox, "field", None, tuple(notes))
 
 
-def _cache_key(ckpt, stride: int, features: str) -> dict:
+def _cache_key(ckpt, stride: int, features: str, sp_cfg) -> dict:
     from ..features.extractors import extractor_key
     from ..field.scene_field import checkpoint_key
 
     return {**checkpoint_key(ckpt), **extractor_key(features), "stride": int(stride),
-            "version": 2}
+            "superpoints": sp_cfg.key(), "version": 3}
 
 
-def _write_cache(path, ckpt, stride: int, features: str, vox: VoxelLabels) -> None:
+def _write_cache(path, ckpt, stride: int, features: str, sp_cfg, vox: VoxelLabels) -> None:
     """Keep the fused labelled voxels beside the field (valid while the checkpoint is)."""
     import json
 
     from ..storage import write_npz
 
-    meta = {"key": _cache_key(ckpt, stride, features), "label_names": list(vox.label_names),
-            "voxel_size": vox.voxel_size}
+    meta = {"key": _cache_key(ckpt, stride, features, sp_cfg),
+            "label_names": list(vox.label_names), "voxel_size": vox.voxel_size}
     write_npz(path, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), points=vox.points,
               labels=vox.labels, density=vox.density)
 
 
-def _read_cache(path, ckpt, stride: int, features: str) -> VoxelLabels | None:
+def _read_cache(path, ckpt, stride: int, features: str, sp_cfg) -> VoxelLabels | None:
     """The cached labelled voxels of :func:`_write_cache`, or None when missing or stale."""
     import json
 
@@ -255,7 +267,7 @@ def _read_cache(path, ckpt, stride: int, features: str) -> VoxelLabels | None:
     try:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(z["meta"].tobytes().decode())
-            if meta.get("key") != _cache_key(ckpt, stride, features):
+            if meta.get("key") != _cache_key(ckpt, stride, features, sp_cfg):
                 return None
             return VoxelLabels(z["points"], float(meta["voxel_size"]),
                                z["labels"].astype(np.int64), tuple(meta["label_names"]),
