@@ -149,3 +149,44 @@ def test_named_relation_backend_is_used(view):
     p = Program.from_text(f"COUNT_RELATION[close](FILTER[chair](), {THE('table')})")
     assert execute(p, view, relations="test-never").answer == "0"
     assert execute(p, view, relations=Never()).answer == "0"
+
+
+
+
+class _GrownChair:
+    """The fixture scene with chair ``grown`` made twice as large (a SceneView)."""
+
+    def __init__(self, view, grown: int) -> None:
+        import dataclasses
+
+        self._view = view
+        self._inst = [dataclasses.replace(i, box_max=tuple(2 * b - a for a, b in
+                                                            zip(i.box_min, i.box_max)))
+                      if i.id == grown else i for i in view.instances()]
+
+    def instances(self):
+        return self._inst
+
+    def rooms(self):
+        return self._view.rooms()
+
+    def matches(self, instance, concept):
+        return self._view.matches(instance, concept)
+
+    def room_matches(self, room, room_type):
+        return self._view.room_matches(room, room_type)
+
+
+def test_definite_largest_takes_the_biggest_of_several_matches(view):
+    p = Program.from_text("QUERY[category](GET_INSTANCE(FILTER[chair]()))")
+    with pytest.raises(ExecutionError, match="4 \\(chair\\)"):
+        execute(p, _GrownChair(view, 13))
+    for grown in (13, 18):
+        res = execute(p, _GrownChair(view, grown), definite="largest")
+        assert res.answer == "chair" and res.trace[1].value == grown
+    assert execute(p, view, definite="largest").trace[1].value == 11  # a tie: the lowest id
+    with pytest.raises(ExecutionError, match="none"):
+        execute(Program.from_text("QUERY[room_type](GET_INSTANCE(FILTER[bathtub]()))"), view,
+                definite="largest")
+    with pytest.raises(ValueError, match="definite"):
+        execute(p, view, definite="any")

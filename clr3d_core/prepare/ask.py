@@ -53,12 +53,16 @@ class Answer:
 
 
 def ask_view(view: SceneView, question: str, parser: str = "grammar",
-             relations: str = "geometric") -> Answer:
-    """Answer ``question`` on any scene view (a prepared scene's or a ground-truth one)."""
+             relations: str = "geometric", definite: str = "largest") -> Answer:
+    """Answer ``question`` on any scene view (a prepared scene's or a ground-truth one).
+
+    ``definite`` is the executor's rule for "the X" when several X were found (see
+    :mod:`clr3d_core.reason.executor`): by default the largest, since a perceived scene may hold
+    a stray fragment labelled X beside the real one; "strict" answers such questions unknown."""
     start = time.perf_counter()
     program = get_parser(parser)(question)
     try:
-        res = execute(program, view, relations)
+        res = execute(program, view, relations, definite=definite)
     except ExecutionError as exc:
         return Answer(question, UNKNOWN, program, (), (), (),
                       (time.perf_counter() - start) * 1e3, str(exc))

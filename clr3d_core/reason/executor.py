@@ -11,6 +11,13 @@ score within ``m`` of its threshold, or a winner whose measure beats the runner-
 a ``"default"`` entry (contact relations such as on_top_of live on a centimetre scale, distances
 on a decimetre one). The question generator uses this so that it only asks questions whose
 answers are unambiguous under the definitions.
+
+**Definite descriptions.** GET_INSTANCE ("the dresser") needs one object. ``definite="strict"``
+(the default; the generator relies on it to reject ambiguous descriptions) raises
+:class:`ExecutionError` when several match; ``definite="largest"`` takes the largest match (box
+volume; ties go to the lower id), for perceived scenes where a stray fragment of another label
+must not make every question about the one real dresser unanswerable. No match is an error in
+both modes.
 """
 
 from __future__ import annotations
@@ -25,6 +32,9 @@ from .operators import OPERATORS, Output
 from .program import Program
 from .relations import RelationBackend, box_size, get_relation_backend, lateral_offset
 from .sceneview import Instance, Room, SceneView, normalize_concept
+
+
+DEFINITE_MODES = ("strict", "largest")
 
 
 class ExecutionError(Clr3dError):
@@ -75,8 +85,12 @@ class ExecutionContext:
     """What operators see: the scene view, the relation back-end, margin bookkeeping."""
 
     def __init__(self, view: SceneView, backend: RelationBackend,
-                 require_margin: "float | Mapping[str, float] | None") -> None:
+                 require_margin: "float | Mapping[str, float] | None",
+                 definite: str = "strict") -> None:
+        if definite not in DEFINITE_MODES:
+            raise ValueError(f"definite must be one of {DEFINITE_MODES}, not {definite!r}")
         self.view = view
+        self.definite = definite
         self.backend = backend
         self.require_margin = require_margin
         self.margin = math.inf
@@ -108,6 +122,8 @@ class ExecutionContext:
         return bool(self.view.room_matches(self._rooms[r], normalize_concept(room_type)))
 
     def single(self, ids: tuple[int, ...]) -> int:
+        if len(ids) > 1 and self.definite == "largest":
+            return max(ids, key=lambda i: (self.size(i), -i))
         if len(ids) != 1:
             labels = sorted({self._inst[i].label for i in ids})
             what = f"{len(ids)} ({', '.join(labels)})" if ids else "none"
@@ -187,7 +203,8 @@ def answer_text(kind: str, value: Any) -> str:
 
 
 def execute(program: Program, view: SceneView, relations: "str | RelationBackend" = "geometric",
-            require_margin: "float | Mapping[str, float] | None" = None) -> ExecutionResult:
+            require_margin: "float | Mapping[str, float] | None" = None,
+            definite: str = "strict") -> ExecutionResult:
     """Run ``program`` on ``view``.
 
     Parameters
@@ -196,6 +213,8 @@ def execute(program: Program, view: SceneView, relations: "str | RelationBackend
     view : the scene (ground truth through :class:`GroundTruthView`, or a grounded scene).
     relations : the relation back-end, by registered name or as an object.
     require_margin : see the module docstring (ambiguity control); None disables it.
+    definite : "strict" or "largest", what GET_INSTANCE does when several objects match (see
+        the module docstring).
 
     Raises
     ------
@@ -203,7 +222,7 @@ def execute(program: Program, view: SceneView, relations: "str | RelationBackend
         meant); AmbiguousError with ``require_margin``.
     """
     types = program.validate()
-    ctx = ExecutionContext(view, get_relation_backend(relations), require_margin)
+    ctx = ExecutionContext(view, get_relation_backend(relations), require_margin, definite)
     outs: list[Output] = []
     trace: list[TraceStep] = []
     for i, step in enumerate(program.steps):
