@@ -268,14 +268,8 @@ def train_qa_lstm(train, cfg: QATrainConfig | None = None, val=(),
         log.info("epoch %d: %s", epoch + 1, entry)
         if stopped:
             break
-    best.restore(net)
-    net.eval()
     figures = {"train_questions": len(train), "answers": len(answers),
-               "vocabulary": len(vocab), "steps": step, "epochs_run": len(history),
-               "best_epoch": best.best_epoch(len(history)), "history": history,
-               "train_seconds": round(time.perf_counter() - t0, 1),
-               "parameters": int(sum(p.numel() for p in net.parameters())),
-               "stopped": stopped or "epochs", "train_config": asdict(cfg)}
+               "vocabulary": len(vocab), **best.finish(net, history, step, t0, stopped, cfg)}
     return model, figures
 
 

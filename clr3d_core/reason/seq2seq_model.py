@@ -30,7 +30,8 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import dataclass, fields
+import time
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -312,6 +313,21 @@ class BestWeights:
     def best_epoch(self, epochs_run: int) -> int:
         """The kept epoch, or the last one when none was offered."""
         return self.epoch or epochs_run
+
+    def finish(self, net, history: list, steps: int, started: float, stopped: str,
+               cfg) -> dict[str, Any]:
+        """Put the kept weights back into ``net``, switch it to eval mode, and return the figures
+        every trainer reports: ``steps``, ``epochs_run``, ``history``, ``best_epoch``,
+        ``train_seconds`` (since ``started``, a ``time.perf_counter()`` value), ``parameters``,
+        ``stopped`` ("epochs" when ``stopped`` is empty) and ``train_config`` (the dataclass
+        ``cfg`` as a dict)."""
+        self.restore(net)
+        net.eval()
+        return {"steps": steps, "epochs_run": len(history), "history": history,
+                "best_epoch": self.best_epoch(len(history)),
+                "train_seconds": round(time.perf_counter() - started, 1),
+                "parameters": int(sum(p.numel() for p in net.parameters())),
+                "stopped": stopped or "epochs", "train_config": asdict(cfg)}
 
 
 def optimiser_step(net, opt, loss, max_grad_norm: float = 1.0) -> float:

@@ -28,7 +28,7 @@ import math
 import time
 from collections import defaultdict
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -407,15 +407,10 @@ def train_parser(train_pairs: Sequence[tuple[str, Program]], cfg: TrainConfig | 
         log.info("epoch %d: %s", epoch + 1, entry)
         if stopped:
             break
-    best.restore(net)
-    net.eval()
     figures = {
         "train_pairs": len(copyable), "skipped_pairs": len(pairs) - len(copyable),
-        "source_vocabulary": len(vocab), "steps": step, "epochs_run": len(history),
-        "final_loss": round(losses[-1], 4), "history": history,
-        "best_epoch": best.best_epoch(len(history)), "train_seconds": round(time.perf_counter() - t0, 1),
-        "parameters": int(sum(p.numel() for p in net.parameters())),
-        "stopped": stopped or "epochs", "train_config": asdict(cfg)}
+        "source_vocabulary": len(vocab), "final_loss": round(losses[-1], 4),
+        **best.finish(net, history, step, t0, stopped, cfg)}
     return TrainResult(parser, figures)
 
 
