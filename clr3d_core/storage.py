@@ -69,6 +69,17 @@ def write_npz(path: str | Path, **arrays: np.ndarray) -> None:
     write_bytes(path, buf.getvalue())
 
 
+def json_array(obj: Any) -> np.ndarray:
+    """``obj`` as UTF-8 JSON in a (n,) uint8 array: a metadata entry of an ``.npz`` file that
+    loads without pickle (read back with :func:`array_json`)."""
+    return np.frombuffer(json.dumps(obj).encode("utf-8"), dtype=np.uint8)
+
+
+def array_json(array: np.ndarray) -> Any:
+    """The object :func:`json_array` stored; ValueError when the bytes are not UTF-8 JSON."""
+    return json.loads(np.asarray(array, np.uint8).tobytes().decode("utf-8"))
+
+
 def write_png(path: str | Path, image: np.ndarray) -> None:
     """Write an image atomically as PNG.
 

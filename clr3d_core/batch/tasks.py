@@ -23,7 +23,6 @@ the error text; only cancellation and interrupts propagate.
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import time
 from collections.abc import Iterator
@@ -34,6 +33,7 @@ import numpy as np
 
 from ..errors import Cancelled, SceneError
 from ..jobs import CancelToken, check
+from ..storage import array_json
 from .config import BatchConfig
 from .outcome import DONE, FAILED, SKIPPED, SceneOutcome
 
@@ -56,7 +56,7 @@ def _checkpoint_meta(path: Path) -> dict | None:
     """The JSON header of a field checkpoint (its arrays are not read), or None."""
     try:
         with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(z["meta"].tobytes().decode("utf-8"))
+            meta = array_json(z["meta"])
     except (OSError, ValueError, KeyError, UnicodeDecodeError):
         return None
     return meta if isinstance(meta, dict) else None

@@ -9,7 +9,6 @@ or -1) and ``floorplan.png`` (rooms coloured, instances outlined).
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
 
 from .command import Command
@@ -49,7 +48,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from ..segment import SegmentConfig, SizePrior, segment
     from ..segment.picture import floor_plan_image
     from ..segment.sources import field_voxels, mesh_voxels
-    from ..storage import write_json, write_npz, write_png
+    from ..storage import json_array, write_json, write_npz, write_png
     from .command import ProgressBar
 
     if args.voxel <= 0:
@@ -77,7 +76,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                               "notes": list(ls.notes), "outputs": {}}
     write_npz(out / "instances.npz", points=ls.voxels.points, label=ls.voxels.labels,
               instance=instance,
-              label_names=np.frombuffer(json.dumps(ls.voxels.label_names).encode(), np.uint8))
+              label_names=json_array(list(ls.voxels.label_names)))
     result["outputs"]["instances"] = str(out / "instances.npz")
     if seg.plan is not None:
         write_png(out / "floorplan.png", floor_plan_image(seg))

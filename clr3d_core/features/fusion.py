@@ -19,7 +19,6 @@ Features are stored only on occupied nodes (``field.occupancy``) that some ray r
 
 from __future__ import annotations
 
-import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +29,7 @@ from ..errors import InputError, SceneError
 from ..field.frames import FrameData
 from ..field.grid import GridGeometry
 from ..jobs import CancelToken, Progress, check, report
-from ..storage import write_npz
+from ..storage import array_json, json_array, write_npz
 
 log = logging.getLogger(__name__)
 
@@ -325,7 +324,7 @@ def refine_l1(grid: FeatureGrid, field, data: FrameData, feature_maps, cfg, iter
 def save_feature_grid(path: str | Path, grid: FeatureGrid) -> None:
     """Write ``grid`` atomically as a ``.npz`` (format ``clr3d-feature-grid`` version 1)."""
     meta = {"format": FORMAT, "version": VERSION, "geometry": grid.geometry.to_dict()}
-    write_npz(path, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), rows=grid.rows,
+    write_npz(path, meta=json_array(meta), rows=grid.rows,
               features=grid.features, weight=grid.weight)
 
 
@@ -336,7 +335,7 @@ def load_feature_grid(path: str | Path) -> FeatureGrid:
         raise SceneError("no feature grid here; fuse features first", path)
     try:
         with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(z["meta"].tobytes().decode())
+            meta = array_json(z["meta"])
             rows, feats, weight = z["rows"], z["features"], z["weight"]
     except (OSError, ValueError, KeyError) as exc:
         raise SceneError(f"not a readable feature grid ({exc})", path) from exc

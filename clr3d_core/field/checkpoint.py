@@ -16,14 +16,13 @@ The optimiser state is not stored: a resumed fit restarts Adam's moments at the 
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SceneError
-from ..storage import write_npz
+from ..storage import array_json, json_array, write_npz
 from .config import FieldConfig
 from .grid import GridGeometry
 
@@ -55,7 +54,7 @@ def save_checkpoint(path: str | Path, field, cfg: FieldConfig, step: int, mode: 
             "geometry": field.geometry.to_dict(), "step": int(step), "mode": mode,
             "seconds": float(seconds)}
     arrays = {
-        "meta": np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8),
+        "meta": json_array(meta),
         "density": field.density.detach().cpu().numpy().astype(np.float32),
         "colour": field.colour.detach().cpu().numpy().astype(np.float32),
         "occupancy": field.occupancy.cpu().numpy().astype(bool),
@@ -82,7 +81,7 @@ def load_checkpoint(path: str | Path, device: str = "cpu"):
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-        meta = json.loads(arrays["meta"].tobytes().decode("utf-8"))
+        meta = array_json(arrays["meta"])
     except (OSError, ValueError, KeyError) as exc:
         raise SceneError(f"not a readable field checkpoint ({exc})", path) from exc
     if meta.get("format") != FORMAT:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..jobs import CancelToken, Progress, check
-from ..storage import write_json
+from ..storage import array_json, json_array, write_json, write_npz
 from .superpoints import (SuperpointConfig, Superpoints, field_superpoints, pool_features,
                           superpoint_preset)
 
@@ -139,9 +139,7 @@ def _label_distribution(features: np.ndarray, extractor) -> np.ndarray:
 
 
 def _write_superpoints(path, key: dict, sp: Superpoints) -> None:
-    from ..storage import write_npz
-
-    write_npz(path, meta=np.frombuffer(json.dumps(key).encode(), np.uint8),
+    write_npz(path, meta=json_array(key),
               segment=sp.segment.astype(np.int32))
 
 
@@ -151,7 +149,7 @@ def _read_superpoints(path, key: dict, n: int) -> Superpoints | None:
         return None
     try:
         with np.load(path, allow_pickle=False) as z:
-            if json.loads(z["meta"].tobytes().decode()) != key:
+            if array_json(z["meta"]) != key:
                 return None
             seg = z["segment"].astype(np.int64)
     except (OSError, ValueError, KeyError) as exc:

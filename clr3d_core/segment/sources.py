@@ -248,25 +248,23 @@ def _cache_key(ckpt, stride: int, features: str, sp_cfg) -> dict:
 
 def _write_cache(path, ckpt, stride: int, features: str, sp_cfg, vox: VoxelLabels) -> None:
     """Keep the fused labelled voxels beside the field (valid while the checkpoint is)."""
-    import json
-
-    from ..storage import write_npz
+    from ..storage import json_array, write_npz
 
     meta = {"key": _cache_key(ckpt, stride, features, sp_cfg),
             "label_names": list(vox.label_names), "voxel_size": vox.voxel_size}
-    write_npz(path, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), points=vox.points,
+    write_npz(path, meta=json_array(meta), points=vox.points,
               labels=vox.labels, density=vox.density)
 
 
 def _read_cache(path, ckpt, stride: int, features: str, sp_cfg) -> VoxelLabels | None:
     """The cached labelled voxels of :func:`_write_cache`, or None when missing or stale."""
-    import json
+    from ..storage import array_json
 
     if not path.is_file() or not ckpt.is_file():
         return None
     try:
         with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(z["meta"].tobytes().decode())
+            meta = array_json(z["meta"])
             if meta.get("key") != _cache_key(ckpt, stride, features, sp_cfg):
                 return None
             return VoxelLabels(z["points"], float(meta["voxel_size"]),
