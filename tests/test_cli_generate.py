@@ -1,5 +1,6 @@
 """`generate_scene`, `clr3d generate / dataset / demo`: scene folders that load back."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -219,6 +220,40 @@ def test_dataset_splits_and_resumes(tmp_path):
     other = DatasetConfig(scenes=3, scene=GenerateConfig(seed=8, views=4, width=32, height=32))
     with pytest.raises(OutputExistsError):
         generate_dataset(other, tmp_path / "ds")
+
+
+def test_dataset_refuses_other_render_settings_and_names_them(tmp_path):
+    from clr3d_core.datagen.raycast import ShadingConfig
+
+    base = GenerateConfig(seed=7, views=3, width=32, height=32, questions=False)
+    generate_dataset(DatasetConfig(scenes=1, scene=base), tmp_path / "ds")
+    record = json.loads((tmp_path / "ds" / "scenes" / "single-room-00007" /
+                         "generator.json").read_text())
+    assert record["shading"]["surface_detail"] == 0.0 and record["questions"] is None
+    detailed = dataclasses.replace(base, shading=ShadingConfig(surface_detail=0.3))
+    with pytest.raises(OutputExistsError, match="shading"):
+        generate_dataset(DatasetConfig(scenes=1, scene=detailed), tmp_path / "ds")
+
+
+def test_resumed_dataset_rewrites_stale_questions_and_keeps_current_ones(tmp_path):
+    from clr3d_core.datagen.questions import QUESTIONS_VERSION, read_questions
+
+    cfg = DatasetConfig(scenes=2, scene=GenerateConfig(seed=21, views=3, width=32, height=32))
+    generate_dataset(cfg, tmp_path / "ds")
+    scenes = tmp_path / "ds" / "scenes"
+    stale, kept = scenes / "single-room-00021", scenes / "single-room-00022"
+    fresh = read_questions(stale / "questions.json")
+    (stale / "questions.json").write_text("[]")  # what an older generator left
+    record = json.loads((stale / "generator.json").read_text())
+    (stale / "generator.json").write_text(json.dumps({**record, "questions": 0}))
+    before = (kept / "questions.json").stat().st_mtime_ns
+    again = generate_dataset(cfg, tmp_path / "ds")
+    assert again.skipped == 2
+    assert read_questions(stale / "questions.json") == fresh
+    assert json.loads((stale / "generator.json").read_text())["questions"] == QUESTIONS_VERSION
+    assert (kept / "questions.json").stat().st_mtime_ns == before
+    merged = read_questions(tmp_path / "ds" / "questions.json")
+    assert "single-room-00021" in {q.scene_id for q in merged}
 
 
 def test_dataset_questions_carry_their_scene_split(tmp_path):

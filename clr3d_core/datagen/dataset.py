@@ -2,7 +2,8 @@
 
 Layout of a dataset folder::
 
-    dataset.json             what was asked for (level, base seed, views, size, scene count)
+    dataset.json             what was asked for (level, base seed, views, size, agent and
+                             shading settings, question generator version, scene count)
     scenes/<scene_id>/       one scene folder per scene (see :mod:`clr3d_core.datagen.writer`);
                              scene i uses seed ``seed + i``
     splits.json              {"train": [scene_id, ...], "val": [...], "test": [...]}
@@ -13,7 +14,10 @@ Layout of a dataset folder::
 
 Every scene folder is written atomically, so a scene folder that exists is complete: running the
 same dataset again skips the scenes already there (resume after an interruption) and adds
-scenes when ``scenes`` grew. The split is a seeded shuffle of the scene ids, then cut 7:1:2.
+scenes when ``scenes`` grew; a kept scene whose questions came from another version of the
+question generator (its ``generator.json``) gets its questions rewritten from its ground truth
+before they are merged. A folder made with other settings is refused (``--force`` regenerates).
+The split is a seeded shuffle of the scene ids, then cut 7:1:2.
 """
 
 from __future__ import annotations
@@ -59,9 +63,9 @@ class DatasetConfig:
         return dataclasses.replace(self.scene, seed=self.scene.seed + i)
 
     def manifest(self) -> dict[str, Any]:
-        s = self.scene
-        return {"format": _FORMAT, "version": 1, "level": s.level, "seed": s.seed,
-                "views": s.n_views, "size": f"{s.width}x{s.height}", "scenes": self.scenes}
+        """``dataset.json``: the scene settings (:meth:`GenerateConfig.record`, base seed) and
+        the scene count."""
+        return {"format": _FORMAT, "version": 1, **self.scene.record(), "scenes": self.scenes}
 
 
 @dataclass(frozen=True)
@@ -82,6 +86,26 @@ class DatasetResult:
                 "seconds": round(self.seconds, 3), "questions": self.questions}
 
 
+_UNRECORDED = ("agent", "shading")
+"""Manifest keys that older ``dataset.json`` files lack; a missing one is taken as unchanged."""
+
+
+def _same_dataset(old: Any, manifest: dict[str, Any], path: Path) -> list[str]:
+    """Names of the settings in which ``old`` (a read ``dataset.json``) differs from
+    ``manifest``; the scene count and the question generator version may differ."""
+    if not isinstance(old, dict):
+        return ["format"]
+    differ = []
+    for k, v in manifest.items():
+        if k in ("scenes", "questions"):
+            continue
+        if k not in old and k in _UNRECORDED:
+            log.warning("%s does not record the %s settings; taking them as unchanged", path, k)
+        elif old.get(k) != v:
+            differ.append(k)
+    return differ
+
+
 def _check_out(out: Path, manifest: dict[str, Any], overwrite: bool) -> bool:
     """Whether ``out`` holds an earlier run of this dataset (to resume); refuse anything else."""
     if out.exists() and not out.is_dir():
@@ -89,18 +113,43 @@ def _check_out(out: Path, manifest: dict[str, Any], overwrite: bool) -> bool:
     if not out.exists() or not any(out.iterdir()):
         return False
     path = out / "dataset.json"
+    differ = ["dataset.json"]
     if path.is_file():
         try:
             old = json.loads(path.read_text())
         except (OSError, ValueError):
             old = None
-        if isinstance(old, dict) and all(old.get(k) == v for k, v in manifest.items()
-                                         if k != "scenes"):
+        differ = _same_dataset(old, manifest, path)
+        if not differ:
             return True
     if overwrite:
         return False
-    raise OutputExistsError("already exists and is not this dataset (use --force to regenerate "
-                            "its scenes)", out)
+    raise OutputExistsError(f"already exists and is not this dataset ({', '.join(differ)} "
+                            "differ; use --force to regenerate its scenes)", out)
+
+
+def _refresh_questions(folder: Path, cfg: GenerateConfig) -> bool:
+    """Rewrite a kept scene's ``questions.json`` from its ground truth unless its
+    ``generator.json`` says the current question generator made it; True if rewritten."""
+    from ..scene.folder import QUESTIONS_JSON, SCENE_JSON
+    from ..scene.ground_truth import read_ground_truth
+    from .generate import GENERATOR_JSON
+    from .questions import QUESTIONS_VERSION, QuestionConfig, generate_questions, write_questions
+
+    record_path = folder / GENERATOR_JSON
+    try:
+        record = json.loads(record_path.read_text())
+    except (OSError, ValueError):
+        record = None
+    if not isinstance(record, dict):
+        record = cfg.record()
+    if record.get("questions") == QUESTIONS_VERSION and (folder / QUESTIONS_JSON).is_file():
+        return False
+    gt = read_ground_truth(folder / SCENE_JSON, folder)
+    write_questions(folder / QUESTIONS_JSON, generate_questions(gt, cfg.seed, QuestionConfig()),
+                    overwrite=True)
+    storage.write_json(record_path, {**record, "questions": QUESTIONS_VERSION})
+    return True
 
 
 def _frame_count(scene: Path) -> int:
@@ -192,7 +241,7 @@ def generate_dataset(cfg: DatasetConfig, out: str | Path, progress: Progress | N
     manifest = cfg.manifest()
     resume = _check_out(out, manifest, overwrite)
     storage.write_json(out / "dataset.json", manifest)
-    ids, generated, skipped, frames = [], 0, 0, 0
+    ids, generated, skipped, frames, refreshed = [], 0, 0, 0, 0
     for i in range(cfg.scenes):
         check(cancel)
         scfg = cfg.scene_config(i)
@@ -203,12 +252,17 @@ def generate_dataset(cfg: DatasetConfig, out: str | Path, progress: Progress | N
             skipped += 1
             frames += _frame_count(folder)
             log.info("scene %s exists, skipped", scene_id)
+            if scfg.questions:
+                refreshed += _refresh_questions(folder, scfg)
         else:
             result = generate_scene(scfg, folder, cancel=cancel, overwrite=overwrite)
             generated += 1
             frames += result.frames
         ids.append(scene_id)
     report(progress, cfg.scenes, cfg.scenes)
+    if refreshed:
+        log.info("rewrote the questions of %d kept scenes (made by another question generator)",
+                 refreshed)
     splits = split_scenes(ids, cfg.scene.seed)
     storage.write_json(out / SPLITS_JSON, splits)
     n_questions = _merge_questions(out, ids, splits, cfg.scene.seed) if cfg.scene.questions else 0

@@ -10,6 +10,8 @@ The camera has a 90 degree horizontal field of view (``fx = width / 2``) and squ
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import logging
 import time
 from dataclasses import dataclass
@@ -18,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import storage
 from ..errors import InputError, SceneError
 from ..jobs import CancelToken, Progress, check, report
 from ..options import option
@@ -34,6 +37,9 @@ DEFAULT_VIEWS = {"single-room": 100, "multi-room": 300, "house": 600}
 
 PREVIEW_VIEWS = 16
 """Number of sample views on the contact sheet."""
+
+GENERATOR_JSON = "generator.json"
+"""The settings a generated scene folder was made with (:meth:`GenerateConfig.record`)."""
 
 
 @dataclass(frozen=True)
@@ -63,6 +69,17 @@ class GenerateConfig:
             raise InputError(f"image size must be between 8 and 4096 px a side, "
                              f"not {self.width}x{self.height}")
 
+    def record(self) -> dict[str, Any]:
+        """What decides the scene folder's content, as JSON (``generator.json``; compared by a
+        resumed ``clr3d dataset`` run): level, seed, views, size, the agent and shading settings,
+        and the question generator's version (None without questions)."""
+        from .questions import QUESTIONS_VERSION
+
+        return {"level": self.level, "seed": self.seed, "views": self.n_views,
+                "size": f"{self.width}x{self.height}", "agent": _json_ready(self.agent),
+                "shading": _json_ready(self.shading),
+                "questions": QUESTIONS_VERSION if self.questions else None}
+
     @property
     def n_views(self) -> int:
         return self.views if self.views is not None else DEFAULT_VIEWS[self.level]
@@ -73,6 +90,11 @@ class GenerateConfig:
         f = self.width / 2.0
         return Intrinsics(f, f, (self.width - 1) / 2.0, (self.height - 1) / 2.0, self.width,
                           self.height)
+
+
+def _json_ready(config) -> dict[str, Any]:
+    """A frozen dataclass config as a JSON-comparable dict (tuples become lists)."""
+    return json.loads(json.dumps(dataclasses.asdict(config)))
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -178,6 +200,7 @@ def generate_scene(cfg: GenerateConfig, out: str | Path, progress: Progress | No
             report(progress, len(writer.frames), n_views, "writing questions")
             questions = generate_questions(gt, cfg.seed, QuestionConfig())
         writer.finish(house, questions)
+        storage.write_json(tmp / GENERATOR_JSON, cfg.record())
         previews: tuple[Path, ...] = ()
         if cfg.preview:
             plan, sheet = write_previews(tmp / "preview", gt, explorer.grid, explorer.route(),

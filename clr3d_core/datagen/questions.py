@@ -58,6 +58,12 @@ from .templates import FAMILIES, TEMPLATES, Slots
 
 log = logging.getLogger(__name__)
 
+QUESTIONS_VERSION = 1
+"""Version of what :func:`generate_questions` makes of a scene (templates, sampling, margins,
+bias control). Recorded in a scene's ``generator.json`` and a dataset's ``dataset.json``; bump it
+whenever the same scene would get other questions, so that a resumed ``clr3d dataset`` run
+rewrites the questions of the scenes it keeps instead of merging stale ones."""
+
 DEFAULT_VOCABULARY = (
     "bathtub", "bed", "book", "bookshelf", "bowl", "cabinet", "chair", "clock", "coffee table",
     "counter", "cup", "desk", "dresser", "lamp", "laptop", "microwave", "mirror", "monitor",

@@ -12,6 +12,8 @@ module calls)::
     gt/mesh.ply              the whole coloured house mesh, faces in ``House.mesh`` order, so that
                              every record's ``mesh_faces`` range indexes it
     questions.json           3DMV-VQA-style questions about the ground truth (when asked for)
+    generator.json           the generator settings that made the folder (written by
+                             :func:`clr3d_core.datagen.generate.generate_scene`)
 
 :class:`SceneWriter` writes frames one at a time as they are rendered (a house scene does not fit
 in memory as images) into a folder that should be the temporary folder of
