@@ -13,10 +13,15 @@ from clr3d_core.datagen.splits import split_scenes
 from clr3d_core.datagen.generate import GenerateConfig, generate_scene, parse_size
 from clr3d_core.errors import Cancelled, InputError, OutputExistsError
 from clr3d_core.jobs import CancelToken
-from clr3d_core.scene import load_scene
+from clr3d_core.scene import images, load_scene
 from clr3d_core.scene.images import png16_to_depth
 
 from test_datagen_capture import make_two_rooms
+
+
+def without_pixels(objects):
+    """Objects as the house builder made them (the capture adds what it saw of each)."""
+    return tuple(dataclasses.replace(o, seen=None) for o in objects)
 
 TINY = dict(views=10, width=48, height=48)
 
@@ -42,7 +47,8 @@ def test_generated_folder_loads_back(scene):
     tj = json.loads((out / "transforms.json").read_text())
     gt = data.ground_truth
     assert gt is not None and gt.scene_id == house.ground_truth.scene_id
-    assert gt.objects == house.ground_truth.objects
+    assert all(o.seen is not None for o in gt.objects)  # what the capture saw of each
+    assert without_pixels(gt.objects) == house.ground_truth.objects
     assert gt.structures == house.ground_truth.structures
     assert data.labels == house.ground_truth.labels()
     k = data.frames[0].intrinsics
@@ -183,7 +189,8 @@ def test_each_level_generates_and_loads(tmp_path, level):
     house = build_house(HouseConfig(level=level, seed=1))
     gt = data.ground_truth
     assert gt.level == level and gt.scene_id == house.ground_truth.scene_id
-    assert gt.objects == house.ground_truth.objects and gt.rooms == house.ground_truth.rooms
+    assert without_pixels(gt.objects) == house.ground_truth.objects
+    assert gt.rooms == house.ground_truth.rooms
     assert len(gt.rooms) >= (1 if level == "single-room" else 2)
     ex = Explorer(house, RaycastRenderer(house.mesh, house.face_ids), seed=1)
     poses = [p for p, _ in ex.views(8, data.frames[0].intrinsics)]
@@ -222,6 +229,20 @@ def test_dataset_splits_and_resumes(tmp_path):
         generate_dataset(other, tmp_path / "ds")
 
 
+def test_generated_objects_record_how_much_the_capture_saw_of_them(tmp_path):
+    cfg = GenerateConfig(seed=3, views=4, width=32, height=32, questions=False)
+    generate_scene(cfg, tmp_path / "s")
+    scene = load_scene(tmp_path / "s")
+    counts = {}
+    for f in scene.frames:
+        ids, n = np.unique(images.load_semantic(f), return_counts=True)
+        for i, c in zip(ids, n):
+            counts[int(i)] = counts.get(int(i), 0) + int(c)
+    objects = scene.ground_truth.objects
+    assert all(o.seen == round(counts.get(o.id, 0) / (32 * 32), 6) for o in objects)
+    assert any(o.seen > 0 for o in objects)
+
+
 def test_dataset_refuses_other_render_settings_and_names_them(tmp_path):
     from clr3d_core.datagen.raycast import ShadingConfig
 
@@ -244,12 +265,17 @@ def test_resumed_dataset_rewrites_stale_questions_and_keeps_current_ones(tmp_pat
     stale, kept = scenes / "single-room-00021", scenes / "single-room-00022"
     fresh = read_questions(stale / "questions.json")
     (stale / "questions.json").write_text("[]")  # what an older generator left
+    scene_json = json.loads((stale / "scene.json").read_text())
+    seen = {o["id"]: o.pop("seen") for o in scene_json["objects"]}
+    (stale / "scene.json").write_text(json.dumps(scene_json))  # ... before "seen" was kept
     record = json.loads((stale / "generator.json").read_text())
     (stale / "generator.json").write_text(json.dumps({**record, "questions": 0}))
     before = (kept / "questions.json").stat().st_mtime_ns
     again = generate_dataset(cfg, tmp_path / "ds")
     assert again.skipped == 2
     assert read_questions(stale / "questions.json") == fresh
+    counted = json.loads((stale / "scene.json").read_text())["objects"]
+    assert {o["id"]: o["seen"] for o in counted} == seen  # recounted on the frames
     assert json.loads((stale / "generator.json").read_text())["questions"] == QUESTIONS_VERSION
     assert (kept / "questions.json").stat().st_mtime_ns == before
     merged = read_questions(tmp_path / "ds" / "questions.json")

@@ -201,3 +201,23 @@ def test_synonyms_are_new_words_and_longer_concepts_stay_whole():
     (out,) = unseen_concepts([q], {"tv": "television"})
     assert out.question == "How many tv stands are close to the television?"
     assert parse(out.question).same_as(out.program)
+
+
+def test_objects_the_capture_hardly_saw_are_not_asked_about():
+    from dataclasses import replace
+
+    from clr3d_core.reason.sceneview import SEEN_FRAMES
+
+    full = three_rooms()
+    hidden = full.objects[0].label
+    gt = replace(full, objects=tuple(
+        replace(o, seen=SEEN_FRAMES / 2 if o.label == hidden else SEEN_FRAMES)
+        for o in full.objects))
+    view = GroundTruthView(gt)
+    assert hidden not in {i.label for i in view.instances()}
+    assert len(GroundTruthView(gt, min_seen=0.0).instances()) == len(full.objects)
+    questions = generate_questions(gt, 0, QuestionConfig())
+    assert questions and all(execute(q.program, view).answer == q.answer for q in questions)
+    counts = [q for q in questions if q.program.steps[-1].op == "COUNT"
+              and any(st.op == "FILTER" and st.args[:1] == (hidden,) for st in q.program.steps)]
+    assert all(q.answer == "0" for q in counts)

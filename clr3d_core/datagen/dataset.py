@@ -130,9 +130,11 @@ def _check_out(out: Path, manifest: dict[str, Any], overwrite: bool) -> bool:
 
 def _refresh_questions(folder: Path, cfg: GenerateConfig) -> bool:
     """Rewrite a kept scene's ``questions.json`` from its ground truth unless its
-    ``generator.json`` says the current question generator made it; True if rewritten."""
+    ``generator.json`` says the current question generator made it; True if rewritten. A
+    ``scene.json`` made before objects recorded how much the capture ``seen`` of them gets it
+    first, counted on the folder's semantic frames."""
     from ..scene.folder import QUESTIONS_JSON, SCENE_JSON
-    from ..scene.ground_truth import read_ground_truth
+    from ..scene.ground_truth import read_ground_truth, write_ground_truth
     from .generate import GENERATOR_JSON
     from .questions import QUESTIONS_VERSION, QuestionConfig, generate_questions, write_questions
 
@@ -146,6 +148,9 @@ def _refresh_questions(folder: Path, cfg: GenerateConfig) -> bool:
     if record.get("questions") == QUESTIONS_VERSION and (folder / QUESTIONS_JSON).is_file():
         return False
     gt = read_ground_truth(folder / SCENE_JSON, folder)
+    if any(o.seen is None for o in gt.objects):
+        gt = _count_pixels(folder, gt)
+        write_ground_truth(folder / SCENE_JSON, gt)
     write_questions(folder / QUESTIONS_JSON, generate_questions(gt, cfg.seed, QuestionConfig()),
                     overwrite=True)
     storage.write_json(record_path, {**record, "questions": QUESTIONS_VERSION})
@@ -222,6 +227,21 @@ def _merge_questions(out: Path, scene_ids: list[str], splits: dict[str, list[str
     write_questions(out / QUESTIONS_JSON, questions, overwrite=True)
     write_questions(out / "questions_unseen.json", unseen_concepts(questions), overwrite=True)
     return len(questions)
+
+
+def _count_pixels(folder: Path, gt):
+    """``gt`` with how much of each object the scene folder's semantic frames show (``seen``)."""
+    import numpy as np
+
+    from ..scene import images, load_scene
+    from .generate import add_pixel_counts, id_count, with_pixel_counts
+
+    counts = np.zeros(id_count(gt), np.int64)
+    frames = load_scene(folder).frames
+    for frame in frames:
+        add_pixel_counts(counts, images.load_semantic(frame))
+    k = frames[0].intrinsics
+    return with_pixel_counts(gt, counts, k.width * k.height)
 
 
 def generate_dataset(cfg: DatasetConfig, out: str | Path, progress: Progress | None = None,

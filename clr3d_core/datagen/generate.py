@@ -24,7 +24,7 @@ from .. import storage
 from ..errors import InputError, SceneError
 from ..jobs import CancelToken, Progress, check, report
 from ..options import option
-from ..scene.structures import Intrinsics
+from ..scene.structures import GroundTruth, Intrinsics
 from .agent import AgentConfig
 from .config import LEVELS
 from .raycast import ShadingConfig
@@ -147,6 +147,27 @@ class GenerateResult:
                 "previews": [str(p) for p in self.previews], "questions": self.questions}
 
 
+def add_pixel_counts(counts: np.ndarray, ids: np.ndarray) -> None:
+    """Add the pixels of one (H, W) int instance-id frame to ``counts`` (n,) int64, indexed
+    by instance id (ids >= n and id 0 are ignored)."""
+    flat = ids.reshape(-1)
+    flat = flat[(flat > 0) & (flat < len(counts))]
+    counts += np.bincount(flat, minlength=len(counts))
+
+
+def with_pixel_counts(gt: GroundTruth, counts: np.ndarray, frame_pixels: int) -> GroundTruth:
+    """``gt`` with every object's ``seen`` set from ``counts`` (see :func:`add_pixel_counts`,
+    sized :func:`id_count` of ``gt``) over ``frame_pixels``, the pixels of one frame."""
+    return dataclasses.replace(gt, objects=tuple(
+        dataclasses.replace(o, seen=round(float(counts[o.id]) / frame_pixels, 6))
+        for o in gt.objects))
+
+
+def id_count(gt: GroundTruth) -> int:
+    """One more than the largest instance id of ``gt`` (the length of a pixel-count array)."""
+    return 1 + max((o.id for o in (*gt.objects, *gt.structures)), default=0)
+
+
 def _sample_slots(n_views: int, k: int) -> set[int]:
     return set(np.unique(np.linspace(0, n_views - 1, min(k, n_views)).round().astype(int)))
 
@@ -185,14 +206,18 @@ def generate_scene(cfg: GenerateConfig, out: str | Path, progress: Progress | No
         writer = SceneWriter(tmp, cfg.intrinsics)
         slots = _sample_slots(n_views, PREVIEW_VIEWS) if cfg.preview else set()
         samples = []
+        pixels = np.zeros(id_count(gt), np.int64)
         for pose, view in explorer.views(n_views, cfg.intrinsics, cancel):
             frame = writer.add(view, pose.c2w, pose.capture_point)
+            add_pixel_counts(pixels, view.ids)
             if frame.index in slots:
                 samples.append((f"#{frame.index} point {pose.capture_point} ({pose.kind})", view))
             report(progress, len(writer.frames), n_views, "capturing")
         if not writer.frames:
             raise SceneError(f"no view of scene {gt.scene_id} passes the depth rule")
         check(cancel)
+        gt = with_pixel_counts(gt, pixels, cfg.width * cfg.height)
+        house = dataclasses.replace(house, ground_truth=gt)
         questions = None
         if cfg.questions:
             from .questions import QuestionConfig, generate_questions

@@ -85,15 +85,24 @@ class SceneView(Protocol):
         ...
 
 
+SEEN_FRAMES = 0.001
+"""An object the capture shows less than this (its ``seen`` in ``scene.json``: pixels over all
+frames / pixels of one frame; 0.001 is 66 pixels at 256x256) is left out of the ground-truth
+scene graph that questions are asked about and answered on: no method finds what the cameras
+never saw."""
+
+
 class GroundTruthView:
     """A :class:`SceneView` over a ground-truth scene graph.
 
-    Instances are ``gt.objects`` (structures such as walls are not asked about); a concept
-    matches when it equals the normalised label, or an alias of it given in ``aliases``
-    (alias word -> label), which the "unseen concepts" split uses for synonyms.
+    Instances are the ``gt.objects`` the capture saw (``seen`` unrecorded or at least
+    ``min_seen``; structures such as walls are not asked about); a concept matches when it
+    equals the normalised label, or an alias of it given in ``aliases`` (alias word -> label),
+    which the "unseen concepts" split uses for synonyms.
     """
 
-    def __init__(self, gt: GroundTruth, aliases: dict[str, str] | None = None) -> None:
+    def __init__(self, gt: GroundTruth, aliases: dict[str, str] | None = None,
+                 min_seen: float = SEEN_FRAMES) -> None:
         if not isinstance(gt, GroundTruth):
             raise SceneError(f"expected a GroundTruth scene graph, got {type(gt).__name__}")
         ids = [o.id for o in gt.objects]
@@ -105,7 +114,7 @@ class GroundTruthView:
         self._instances = tuple(
             Instance(o.id, normalize_concept(o.label), int(o.room), tuple(map(float, o.box_min)),
                      tuple(map(float, o.box_max)))
-            for o in gt.objects)
+            for o in gt.objects if o.seen is None or o.seen >= min_seen)
         rooms = tuple(Room(r.id, normalize_concept(r.type), tuple(map(tuple, r.floor_polygon)))
                       for r in gt.rooms)
         if not rooms:

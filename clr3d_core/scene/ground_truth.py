@@ -78,6 +78,13 @@ def _optional_int(obj: dict, key: str, path: Path, where: str) -> int | None:
     return get_int(obj, key, path, where, default=None)
 
 
+def _optional_seen(obj: dict, path: Path, where: str) -> float | None:
+    seen = get_float(obj, "seen", path, where, default=None)
+    if seen is not None and not seen >= 0.0:
+        raise SceneError(f"{where}.seen must be a number >= 0, got {seen}", path)
+    return seen
+
+
 def _object(obj: Any, path: Path, where: str) -> ObjectRecord:
     obj = expect_dict(obj, path, where)
     box_min = _vec(obj.get("box_min"), 3, path, f"{where}.box_min")
@@ -102,6 +109,7 @@ def _object(obj: Any, path: Path, where: str) -> ObjectRecord:
         mesh_faces=faces,
         support=_optional_int(obj, "support", path, where),
         inside=_optional_int(obj, "inside", path, where),
+        seen=_optional_seen(obj, path, where),
     )
 
 
@@ -166,7 +174,8 @@ def _object_dict(o: ObjectRecord) -> dict:
             "box_min": [float(v) for v in o.box_min], "box_max": [float(v) for v in o.box_max],
             "color": [float(v) for v in o.color],
             "mesh_faces": list(map(int, o.mesh_faces)) if o.mesh_faces is not None else None,
-            "support": o.support, "inside": o.inside}
+            "support": o.support, "inside": o.inside,
+            **({"seen": float(o.seen)} if o.seen is not None else {})}
 
 
 def ground_truth_to_dict(gt: GroundTruth, root: str | Path | None = None) -> dict:

@@ -76,6 +76,10 @@ class ObjectRecord:
     mesh_faces : (start, stop) face range of this object in the ground-truth mesh, or None.
     support : id of the object it stands on (a cup on a table), or None (floor).
     inside : id of the object it is inside (a book in a shelf), or None.
+    seen : how much of the capture shows it, in frames: its pixels in every semantic frame
+        summed, over one frame's pixel count (0.01 = a hundredth of a frame); None where not
+        recorded. See ``reason.sceneview.GroundTruthView``: what the capture hardly saw is not
+        asked about.
     """
 
     id: int
@@ -87,6 +91,7 @@ class ObjectRecord:
     mesh_faces: tuple[int, int] | None = None
     support: int | None = None
     inside: int | None = None
+    seen: float | None = None
 
     @property
     def center(self) -> np.ndarray:
