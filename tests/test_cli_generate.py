@@ -259,7 +259,7 @@ def test_dataset_refuses_other_render_settings_and_names_them(tmp_path):
 def test_resumed_dataset_rewrites_stale_questions_and_keeps_current_ones(tmp_path):
     from clr3d_core.datagen.questions import QUESTIONS_VERSION, read_questions
 
-    cfg = DatasetConfig(scenes=2, scene=GenerateConfig(seed=21, views=3, width=32, height=32))
+    cfg = DatasetConfig(scenes=3, scene=GenerateConfig(seed=21, views=3, width=32, height=32))
     generate_dataset(cfg, tmp_path / "ds")
     scenes = tmp_path / "ds" / "scenes"
     stale, kept = scenes / "single-room-00021", scenes / "single-room-00022"
@@ -270,9 +270,11 @@ def test_resumed_dataset_rewrites_stale_questions_and_keeps_current_ones(tmp_pat
     (stale / "scene.json").write_text(json.dumps(scene_json))  # ... before "seen" was kept
     record = json.loads((stale / "generator.json").read_text())
     (stale / "generator.json").write_text(json.dumps({**record, "questions": 0}))
+    (scenes / "single-room-00023" / "generator.json").unlink()  # made before it was written
     before = (kept / "questions.json").stat().st_mtime_ns
     again = generate_dataset(cfg, tmp_path / "ds")
-    assert again.skipped == 2
+    assert again.skipped == 3
+    assert (scenes / "single-room-00023" / "generator.json").is_file()
     assert read_questions(stale / "questions.json") == fresh
     counted = json.loads((stale / "scene.json").read_text())["objects"]
     assert {o["id"]: o["seen"] for o in counted} == seen  # recounted on the frames

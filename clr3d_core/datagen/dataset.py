@@ -143,8 +143,8 @@ def _refresh_questions(folder: Path, cfg: GenerateConfig) -> bool:
         record = json.loads(record_path.read_text())
     except (OSError, ValueError):
         record = None
-    if not isinstance(record, dict):
-        record = cfg.record()
+    if not isinstance(record, dict):  # made before scenes recorded their settings
+        record = {**cfg.record(), "questions": None}
     if record.get("questions") == QUESTIONS_VERSION and (folder / QUESTIONS_JSON).is_file():
         return False
     gt = read_ground_truth(folder / SCENE_JSON, folder)
