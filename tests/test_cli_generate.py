@@ -243,7 +243,7 @@ def test_generated_objects_record_how_much_the_capture_saw_of_them(tmp_path):
     assert any(o.seen > 0 for o in objects)
 
 
-def test_dataset_refuses_other_render_settings_and_names_them(tmp_path):
+def test_resumed_dataset_records_what_was_seen_and_refuses_other_render_settings(tmp_path):
     from clr3d_core.datagen.raycast import ShadingConfig
 
     base = GenerateConfig(seed=7, views=3, width=32, height=32, questions=False)
@@ -251,6 +251,12 @@ def test_dataset_refuses_other_render_settings_and_names_them(tmp_path):
     record = json.loads((tmp_path / "ds" / "scenes" / "single-room-00007" /
                          "generator.json").read_text())
     assert record["shading"]["surface_detail"] == 0.0 and record["questions"] is None
+    scene_json = tmp_path / "ds" / "scenes" / "single-room-00007" / "scene.json"
+    data = json.loads(scene_json.read_text())
+    seen = [o.pop("seen") for o in data["objects"]]
+    scene_json.write_text(json.dumps(data))  # made before "seen" was recorded
+    generate_dataset(DatasetConfig(scenes=1, scene=base), tmp_path / "ds")  # resumed
+    assert [o["seen"] for o in json.loads(scene_json.read_text())["objects"]] == seen
     detailed = dataclasses.replace(base, shading=ShadingConfig(surface_detail=0.3))
     with pytest.raises(OutputExistsError, match="shading"):
         generate_dataset(DatasetConfig(scenes=1, scene=detailed), tmp_path / "ds")

@@ -16,7 +16,8 @@ Every scene folder is written atomically, so a scene folder that exists is compl
 same dataset again skips the scenes already there (resume after an interruption) and adds
 scenes when ``scenes`` grew; a kept scene whose questions came from another version of the
 question generator (its ``generator.json``) gets its questions rewritten from its ground truth
-before they are merged. A folder made with other settings is refused (``--force`` regenerates).
+before they are merged, and one whose ``scene.json`` predates the objects' ``seen`` gets it.
+A folder made with other settings is refused (``--force`` regenerates).
 The split is a seeded shuffle of the scene ids, then cut 7:1:2.
 """
 
@@ -128,16 +129,23 @@ def _check_out(out: Path, manifest: dict[str, Any], overwrite: bool) -> bool:
                             "differ; use --force to regenerate its scenes)", out)
 
 
-def _refresh_questions(folder: Path, cfg: GenerateConfig) -> bool:
-    """Rewrite a kept scene's ``questions.json`` from its ground truth unless its
-    ``generator.json`` says the current question generator made it; True if rewritten. A
-    ``scene.json`` made before objects recorded how much the capture ``seen`` of them gets it
-    first, counted on the folder's semantic frames."""
+def _refresh_scene(folder: Path, cfg: GenerateConfig) -> bool:
+    """Bring a kept scene up to date: a ``scene.json`` made before objects recorded how much
+    the capture ``seen`` of them gets it, counted on the folder's semantic frames; with
+    ``cfg.questions``, its ``questions.json`` is rewritten from its ground truth unless its
+    ``generator.json`` says the current question generator made it. True if the questions
+    were rewritten."""
     from ..scene.folder import QUESTIONS_JSON, SCENE_JSON
     from ..scene.ground_truth import read_ground_truth, write_ground_truth
     from .generate import GENERATOR_JSON
     from .questions import QUESTIONS_VERSION, QuestionConfig, generate_questions, write_questions
 
+    gt = read_ground_truth(folder / SCENE_JSON, folder)
+    if any(o.seen is None for o in gt.objects):
+        gt = _count_pixels(folder, gt)
+        write_ground_truth(folder / SCENE_JSON, gt)
+    if not cfg.questions:
+        return False
     record_path = folder / GENERATOR_JSON
     try:
         record = json.loads(record_path.read_text())
@@ -147,10 +155,6 @@ def _refresh_questions(folder: Path, cfg: GenerateConfig) -> bool:
         record = {**cfg.record(), "questions": None}
     if record.get("questions") == QUESTIONS_VERSION and (folder / QUESTIONS_JSON).is_file():
         return False
-    gt = read_ground_truth(folder / SCENE_JSON, folder)
-    if any(o.seen is None for o in gt.objects):
-        gt = _count_pixels(folder, gt)
-        write_ground_truth(folder / SCENE_JSON, gt)
     write_questions(folder / QUESTIONS_JSON, generate_questions(gt, cfg.seed, QuestionConfig()),
                     overwrite=True)
     storage.write_json(record_path, {**record, "questions": QUESTIONS_VERSION})
@@ -272,8 +276,7 @@ def generate_dataset(cfg: DatasetConfig, out: str | Path, progress: Progress | N
             skipped += 1
             frames += _frame_count(folder)
             log.info("scene %s exists, skipped", scene_id)
-            if scfg.questions:
-                refreshed += _refresh_questions(folder, scfg)
+            refreshed += _refresh_scene(folder, scfg)
         else:
             result = generate_scene(scfg, folder, cancel=cancel, overwrite=overwrite)
             generated += 1

@@ -92,6 +92,12 @@ scene graph that questions are asked about and answered on: no method finds what
 never saw."""
 
 
+def captured(obj, min_seen: float = SEEN_FRAMES) -> bool:
+    """Whether the capture saw the :class:`~clr3d_core.scene.structures.ObjectRecord` ``obj``
+    enough to ask about it (``seen`` unrecorded, or at least ``min_seen`` frames)."""
+    return obj.seen is None or obj.seen >= min_seen
+
+
 class GroundTruthView:
     """A :class:`SceneView` over a ground-truth scene graph.
 
@@ -114,7 +120,7 @@ class GroundTruthView:
         self._instances = tuple(
             Instance(o.id, normalize_concept(o.label), int(o.room), tuple(map(float, o.box_min)),
                      tuple(map(float, o.box_max)))
-            for o in gt.objects if o.seen is None or o.seen >= min_seen)
+            for o in gt.objects if captured(o, min_seen))
         rooms = tuple(Room(r.id, normalize_concept(r.type), tuple(map(tuple, r.floor_polygon)))
                       for r in gt.rooms)
         if not rooms:

@@ -123,7 +123,7 @@ class GroundTruth:
          "up_axis": "z", "metric_scale": 1.0, "mesh": "gt/mesh.ply" | null,
          "rooms": [{"id", "type", "floor_polygon": [[x, y], ...], "floor_z", "ceiling_z"}],
          "objects": [{"id", "label", "room", "box_min", "box_max", "color", "mesh_faces",
-                      "support", "inside"}],
+                      "support", "inside", "seen" (optional)}],
          "structures": [same fields as objects; labels wall, floor, ceiling, door, window]}
 
     Instance ids are unique across ``objects`` and ``structures`` and are the values in the
