@@ -57,9 +57,10 @@ def test_whole_objects_close_together_never_merge():
     # two chairs 0.2 m apart: neither is partial, and together they exceed one chair
     parts = [(box_shell((x, 0, 0), (x + 0.48, 0.48, 0.88)), "chair") for x in (0.0, 0.68)]
     assert _count(parts, SegmentConfig(merge_gap=0.3))[0] == 2
-    # a partial chair next to a whole one: the union would not fit one chair
+    # a partial chair next to a whole one: the union would not fit one chair (exact voxels,
+    # so no allowance for a ring of fused labels)
     half = [(box_shell((0.68, 0, 0), (0.92, 0.48, 0.88)), "chair")]
-    assert _count(parts[:1] + half, SegmentConfig(merge_gap=0.3))[0] == 2
+    assert _count(parts[:1] + half, SegmentConfig(merge_gap=0.3, label_spread=0.0))[0] == 2
 
 
 def test_label_noise_fragments_are_dropped_relative_to_the_category():
@@ -87,7 +88,8 @@ def test_touching_books_split_into_the_fewest_parts_that_fit():
     vox = voxels_from([(blob, "book")], NAMES)
     inst, _ = segment_instances(vox, SegmentConfig(), PRIOR)
     assert len(inst) == 2
-    old, _ = segment_instances(vox, SegmentConfig(small_cells=0), PRIOR)
+    old, _ = segment_instances(vox, SegmentConfig(small_cells=0, label_spread=0.0,
+                                                  cut_fraction=0.0), PRIOR)
     assert len(old) == 5  # round(area / median): the rule for large categories
 
 

@@ -65,3 +65,22 @@ def test_aggregate_counts_and_touching_subset():
     # chairs: ranked F, T, T against 5 instances -> AP 0.4 * 2/3; beds: AP 1
     assert r["ap50_touching"] == pytest.approx(0.4 * 2 / 3, abs=1e-3)
     assert r["ap50"] == pytest.approx((1 + 0.4 * 2 / 3) / 2, abs=1e-3)
+
+
+def test_objects_the_capture_did_not_see_are_not_counted():
+    from clr3d_core.eval.segment_bench import score_scene
+    from clr3d_core.scene.structures import GroundTruth, ObjectRecord
+    from clr3d_core.segment import Segmentation
+    from clr3d_core.segment.structures import Instance
+
+    def chair(i, x, seen):
+        return ObjectRecord(i, "chair", 0, (x, 0.0, 0.0), (x + 0.5, 0.5, 0.9), seen=seen)
+
+    gt = GroundTruth("s", "single-room", rooms=(), objects=(
+        chair(1, 0.0, 0.2), chair(2, 3.0, 0.0)), structures=())
+    seg = Segmentation("default", (Instance(1, "chair", np.arange(5), (0.0, 0.0, 0.0),
+                                            (0.5, 0.5, 0.9)),), ())
+    assert score_scene(seg, gt, 0.04)["counts"]["chair"] == [1, 1]
+    unrecorded = GroundTruth("s", "single-room", rooms=(), objects=(
+        chair(1, 0.0, None), chair(2, 3.0, None)), structures=())
+    assert score_scene(seg, unrecorded, 0.04)["counts"]["chair"] == [2, 1]

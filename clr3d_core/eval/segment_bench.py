@@ -4,7 +4,8 @@ For every scene of ``--split`` (default test) of a dataset made by ``clr3d datas
 labelled voxels from ``--labels`` (``field``: the scene's radiance field with fused per-pixel
 labels of ``--features``; ``mesh``: the ground-truth mesh voxelised, which measures the
 segmentation algorithms alone — see :mod:`clr3d_core.segment.sources`), then
-:func:`clr3d_core.segment.segment` with ``--method``. The default method's size prior is learnt
+:func:`clr3d_core.segment.segment` with ``--method`` (for ``mesh`` voxels with
+``label_spread = 0``: they are exact). The default method's size prior is learnt
 from the ground truth of up to ``--prior-scenes`` *training* scenes (footprints of their
 instances voxelised from the mesh), never from the scenes scored.
 
@@ -12,6 +13,8 @@ Figures (JSON keys):
 
 * ``count_acc``: exact-count accuracy over (scene, category) pairs, the categories being the
   object labels in the scene's ground truth or predictions; ``count_acc_per_category`` too.
+  The ground truth is the objects the capture saw
+  (:func:`~clr3d_core.reason.sceneview.captured`, as for the questions).
 * ``count_acc_touching``: the same over the pairs where two ground-truth instances of the
   category touch (boxes within one voxel of each other).
 * ``ap50``: mean over categories of instance AP at 3D box IoU 0.5; ``ap50_touching`` over the
@@ -121,14 +124,16 @@ def learn_prior(train_scenes: list[Path], n: int, voxel: float):
 
 def score_scene(seg, gt, voxel: float) -> dict[str, Any]:
     """One scene's figures: counts per category, detections, rooms (see the module docstring)."""
+    from ..reason.sceneview import captured
     from .segment_metrics import box_iou, boxes_touch, match_detections, room_ious
 
     half = voxel / 2.0
-    cats = sorted({o.label for o in gt.objects} | {i.label for i in seg.instances})
+    objects = [o for o in gt.objects if captured(o)]
+    cats = sorted({o.label for o in objects} | {i.label for i in seg.instances})
     counts, touching, dets = {}, [], {}
     matched_gt: dict[int, int] = {}
     for cat in cats:
-        g = [o for o in gt.objects if o.label == cat]
+        g = [o for o in objects if o.label == cat]
         p = [i for i in seg.instances if i.label == cat]
         counts[cat] = [len(g), len(p)]
         gmin = np.array([o.box_min for o in g]).reshape(-1, 3)
@@ -243,12 +248,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                                if args.compare else [])
     records: dict[str, list] = {m: [] for m in methods}
     voxel_seconds = 0.0
+    # mesh voxels are exact: no fused-label spread to allow for
+    exact = {"label_spread": 0.0} if args.labels == "mesh" else {}
     for k, path in enumerate(scenes):
         tv = time.perf_counter()
         scene, ls = _scene_voxels(path, args)
         voxel_seconds += time.perf_counter() - tv
         for m in methods:
-            seg = segment(ls.voxels, SegmentConfig(method=m), prior)
+            seg = segment(ls.voxels, SegmentConfig(method=m, **exact), prior)
             records[m].append(score_scene(seg, scene.ground_truth, ls.voxels.voxel_size))
         log.info("scene %d/%d %s done", k + 1, len(scenes), path.name)
     result: dict[str, Any] = {"dataset": str(root), "split": args.split, "scenes": len(scenes),

@@ -35,6 +35,14 @@ class SegmentConfig:
              "of its label up to this far away, metres between nearest nodes, when the two "
              "together still fit one instance of the category (a table top and its pedestal, "
              "a chair cut by a strip of unseen voxels); 0 turns the rule off")
+    hidden_gap: float = option(
+        0.6, "default method: a partial fragment also joins one up to this far away, metres, "
+             "when the gap between them lies under other objects (a rug under a table, a chair "
+             "under a table top): the cameras never saw that gap empty, while a gap seen as "
+             "free floor separates two objects; below merge_gap: off")
+    hidden_share: float = option(
+        0.8, "default method: share of the gap (points along the segment between the nearest "
+             "nodes) that must lie below a node of another label for the gap to be hidden")
     part_fraction: float = option(
         0.6, "default method: a fragment whose footprint is below this times the category's "
              "median single-instance footprint is partial: it may merge (merge_gap)")
@@ -54,6 +62,22 @@ class SegmentConfig:
               "category's longest usual single-instance side is not one instance (two pillows "
               "end to end), and fragments whose union would be longer do not merge; wider than "
               "split_margin because a long side learnt from a few instances is often exceeded")
+    label_spread: float = option(
+        0.5, "default method: fused labels spread about this many voxels beyond an object's "
+             "surface (a field's surfaces are a few voxels thick, and the label votes of pixels "
+             "at an object's outline blur into it), so a cluster's footprint is compared with "
+             "the prior's single-instance footprints grown by this many voxels on every side; "
+             "0 for exact voxels (the mesh source)")
+    cut_fraction: float = option(
+        0.35, "default method: two parts of a split whose touching nodes (26-neighbours of the "
+             "other part, both sides counted) exceed this fraction of the smaller part are one "
+             "object and join again: touching instances meet along a small contact (a seat "
+             "edge, the seam of two pillows) while the halves of one object share its whole "
+             "cross-section; 0 turns the rule off")
+    cut_min_nodes: int = option(
+        100, "default method: the cut_fraction rule only judges parts of at least this many "
+             "nodes: a smaller part (a cup, a book) is mostly boundary, so the share of its "
+             "nodes that touch a neighbour says nothing about a cut")
     small_cells: int = option(
         50, "default method: categories whose median single-instance footprint covers fewer "
             "lattice cells than this (books, cups, pictures) split a cluster into the fewest "
@@ -95,8 +119,10 @@ class SegmentConfig:
             raise InputError(f"link_gap must be 0 or odd, got {self.link_gap}")
         if self.extent_margin <= 0:
             raise InputError(f"extent_margin must be positive, got {self.extent_margin}")
-        if self.merge_gap < 0 or self.part_fraction < 0:
-            raise InputError("merge_gap and part_fraction must not be negative")
+        if self.merge_gap < 0 or self.part_fraction < 0 or self.hidden_gap < 0:
+            raise InputError("merge_gap, hidden_gap and part_fraction must not be negative")
+        if not 0 < self.hidden_share <= 1:
+            raise InputError(f"hidden_share must be in (0, 1], got {self.hidden_share}")
         if self.min_voxels < 1 or self.max_split < 1:
             raise InputError("min_voxels and max_split must be at least 1")
         if self.door_width <= 0 or self.min_room_area < 0:

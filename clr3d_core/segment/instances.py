@@ -13,7 +13,18 @@ Both methods work per concept label on the nodes with that label (and density ab
   :func:`~clr3d_core.segment.prior.footprint_extent`, and "fits one instance" meaning a footprint
   at most ``cfg.split_margin`` times the category's largest usual single footprint and a long
   side at most ``cfg.extent_margin`` times the longest usual one (when the prior knows it; the
-  parts of a split are judged by area alone):
+  parts of a split are judged by area alone). Three things keep one object from counting as
+  several:
+
+  * fused labels spread beyond an object's surface (a field's surfaces are a few voxels thick
+    and the label votes at an object's outline blur), so the prior's areas, learnt from exact
+    mesh voxels, are compared after growing them by ``cfg.label_spread`` voxels on every side
+    (:func:`~clr3d_core.segment.prior.grown_area`); the ``mesh`` source uses 0;
+  * a footprint fills only holes up to one median instance's footprint: a larger hole is
+    floor enclosed by several objects (chairs all round a table), not the inside of one;
+  * the largest usual size of a category measured fewer than
+    :data:`~clr3d_core.segment.prior.FEW` times is at least the pooled spread of the others
+    times its median (:meth:`~clr3d_core.segment.prior.SizePrior.big`).
 
   1. **Size-prior split.** DBSCAN merges instances that touch (chairs pushed together, pillows
      side by side on a bed). A cluster of footprint ``A`` that does not fit one instance (by
@@ -25,12 +36,21 @@ Both methods work per concept label on the nodes with that label (and density ab
      mostly its one-cell boundary ring and fused labels widen it further, so the areas of touching
      instances do not add up: such a cluster is split into the fewest parts ``k >= 2`` that each
      fit one instance (``round(A / median)`` when none does). Categories without a prior are
-     never split.
+     never split. For the other categories the parts of a split join again when they share
+     too much of the cut (:func:`rejoin_cut`): touching instances meet along a small contact
+     (a seat edge, the seam of two pillows), while the halves of one object larger than the
+     prior expects share its whole cross-section — nodes touching the other part (26-neighbours,
+     both sides counted) above ``cfg.cut_fraction`` of the smaller part, judged only for parts
+     of at least ``cfg.cut_min_nodes`` nodes (a smaller part is mostly boundary).
   2. **Partial fragments merge.** Fused labels leave one object in pieces: a table top and its
      pedestal, a chair cut by a strip of unseen voxels. A fragment whose footprint is below
      ``cfg.part_fraction`` times the category's median single footprint joins the nearest
      fragment or split part of its label within ``cfg.merge_gap`` metres (nearest nodes) when
      the two together still fit one instance; smallest fragments first, until nothing changes.
+     Up to ``cfg.hidden_gap`` metres when the gap is hidden: at least ``cfg.hidden_share`` of
+     the segment between the nearest nodes lies under a node of another label (a rug under a
+     table, chair pieces under a table top) — the cameras never saw that gap empty, while a
+     gap seen as free floor separates two objects.
      Whole instances (a book on each shelf) never merge, however close.
   3. **Noise rule.** Then a fragment is dropped when it has fewer than ``cfg.min_voxels`` nodes, or
      when its footprint is below ``cfg.noise_area_fraction`` times the category's smallest usual
@@ -48,7 +68,7 @@ import numpy as np
 from ..jobs import CancelToken, check
 from .config import SegmentConfig
 from .dbscan import dbscan_clusters
-from .prior import SizePrior, cells_extent, footprint_cells
+from .prior import SizePrior, cells_extent, footprint_cells, grown_area
 from .structures import Instance, VoxelLabels
 
 log = logging.getLogger(__name__)
@@ -62,19 +82,23 @@ def _kmeans_xy(xy: np.ndarray, k: int, seed: int = 0) -> np.ndarray:
 
 
 def fits_one(area: float, extent: float | None, label: str, prior: SizePrior,
-             cfg: SegmentConfig) -> bool:
+             cfg: SegmentConfig, cell: float = 0.0) -> bool:
     """Whether a cluster of footprint ``area`` (m²) and long side ``extent`` (m, None: not
-    measured) fits one instance of ``label`` (see the module docstring)."""
+    measured) on a lattice of ``cell`` metres fits one instance of ``label`` (see the module
+    docstring): the prior's areas are grown by ``cfg.label_spread`` voxels on every side, its
+    long sides are used as learnt (``extent_margin`` already allows for more)."""
     if not prior.knows(label):
         return True
-    if area > cfg.split_margin * max(prior.largest[label], prior.median[label]):
-        return False
+    ring = cfg.label_spread * cell
     longest = prior.longest.get(label)
+    big = grown_area(prior.big(label), longest, ring)
+    if area > cfg.split_margin * big:
+        return False
     return extent is None or longest is None or extent <= cfg.extent_margin * longest
 
 
 def split_count(area: float, label: str, prior: SizePrior, cfg: SegmentConfig,
-                extent: float | None = None) -> int:
+                extent: float | None = None, cell: float = 0.0) -> int:
     """How many instances a cluster of footprint ``area`` (m²) and long side ``extent`` (m)
     holds by area alone: 0 = noise, 1 = fits one instance, else ``max(2, round(area /
     median))`` capped at ``cfg.max_split`` (see the module docstring)."""
@@ -82,9 +106,10 @@ def split_count(area: float, label: str, prior: SizePrior, cfg: SegmentConfig,
         return 1
     if area < min(cfg.noise_area_fraction * prior.small(label), cfg.keep_area):
         return 0
-    if fits_one(area, extent, label, prior, cfg):
+    if fits_one(area, extent, label, prior, cfg, cell):
         return 1
-    return int(min(cfg.max_split, max(2, round(area / prior.median[label]))))
+    one = grown_area(prior.median[label], prior.longest.get(label), cfg.label_spread * cell)
+    return int(min(cfg.max_split, max(2, round(area / one))))
 
 
 def linked_clusters(ijk: np.ndarray, gap: int) -> np.ndarray:
@@ -162,11 +187,11 @@ def segment_instances(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
 class _Fragment:
     """One fragment of a concept's nodes with its box (world, m) and footprint measures."""
 
-    def __init__(self, voxels: VoxelLabels, nodes: np.ndarray) -> None:
+    def __init__(self, voxels: VoxelLabels, nodes: np.ndarray, max_hole: float | None) -> None:
         self.nodes = nodes
         pts = voxels.points[nodes]
         self.lo, self.hi = pts.min(0), pts.max(0)
-        self.area, self.extent = _measure(voxels, nodes)
+        self.area, self.extent = _measure(voxels, nodes, max_hole)
 
 
 def merge_fragments(voxels: VoxelLabels, frags: list[np.ndarray], name: str, prior: SizePrior,
@@ -181,8 +206,10 @@ def merge_fragments(voxels: VoxelLabels, frags: list[np.ndarray], name: str, pri
     from scipy.spatial import cKDTree
 
     part_area = cfg.part_fraction * prior.median[name]
-    gap = cfg.merge_gap
-    items = [_Fragment(voxels, f) for f in frags]
+    gap = max(cfg.merge_gap, cfg.hidden_gap)
+    cover = _Cover(voxels, name, cfg)
+    hole = _max_hole(name, prior)
+    items = [_Fragment(voxels, f, hole) for f in frags]
     tried: set[tuple[int, int]] = set()
     changed = True
     while changed:
@@ -195,14 +222,21 @@ def merge_fragments(voxels: VoxelLabels, frags: list[np.ndarray], name: str, pri
             if not near:
                 continue
             tree = cKDTree(voxels.points[f.nodes])
-            dist = [float(tree.query(voxels.points[g.nodes], distance_upper_bound=gap + 1e-9)[0]
-                          .min()) for g in near]
-            for d, g in sorted(zip(dist, near), key=lambda t: t[0]):
+            pairs = []
+            for g in near:
+                d, i = tree.query(voxels.points[g.nodes], distance_upper_bound=gap + 1e-9)
+                k = int(np.argmin(d))
+                pairs.append((float(d[k]), g, f.nodes[min(int(i[k]), len(f.nodes) - 1)],
+                              g.nodes[k]))
+            for d, g, a, b in sorted(pairs, key=lambda t: t[0]):
                 if not np.isfinite(d):
                     break
                 tried.add((id(f), id(g)))
-                union = _Fragment(voxels, np.r_[g.nodes, f.nodes])
-                if fits_one(union.area, union.extent, name, prior, cfg):
+                if d > cfg.merge_gap + 1e-9 and not cover.hides(voxels.points[a],
+                                                                voxels.points[b]):
+                    continue
+                union = _Fragment(voxels, np.r_[g.nodes, f.nodes], hole)
+                if fits_one(union.area, union.extent, name, prior, cfg, voxels.voxel_size):
                     items = [x for x in items if x is not f and x is not g] + [union]
                     changed = True
                     break
@@ -211,12 +245,59 @@ def merge_fragments(voxels: VoxelLabels, frags: list[np.ndarray], name: str, pri
     return [x.nodes for x in items]
 
 
+class _Cover:
+    """What hides a gap between two fragments of one label: the highest node of any other
+    object label (not the building's structure: a ceiling is over everything) over each xy
+    cell, built on first use."""
+
+    def __init__(self, voxels: VoxelLabels, name: str, cfg: SegmentConfig) -> None:
+        self._voxels, self._name, self._cfg = voxels, name, cfg
+        self._keys: np.ndarray | None = None
+        self._top = np.zeros(0)
+
+    def _cell_keys(self, xy: np.ndarray) -> np.ndarray:
+        ij = np.floor(xy / self._voxels.voxel_size).astype(np.int64)
+        return ij[:, 0] * 4_000_003 + ij[:, 1]
+
+    def _build(self) -> None:
+        v, cfg = self._voxels, self._cfg
+        other = [i for i, n in enumerate(v.label_names)
+                 if n != self._name and n not in cfg.skip_labels]
+        keep = np.isin(v.labels, other)
+        if v.density is not None:
+            keep &= np.asarray(v.density) > cfg.density_threshold
+        pts = v.points[keep]
+        keys = self._cell_keys(pts[:, :2])
+        order = np.lexsort((pts[:, 2], keys))
+        keys, z = keys[order], pts[order, 2]
+        last = np.r_[keys[1:] != keys[:-1], True] if len(keys) else np.zeros(0, bool)
+        self._keys, self._top = keys[last], z[last]
+
+    def hides(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the straight gap from point ``a`` to ``b`` (world, m) lies, for at least
+        ``cfg.hidden_share`` of its length, under a node of another label (one voxel above it
+        or higher)."""
+        if self._keys is None:
+            self._build()
+        if len(self._keys) == 0:
+            return False
+        cell = self._voxels.voxel_size
+        n = max(2, int(np.ceil(np.linalg.norm(b - a) / (cell / 2))))
+        t = (np.arange(n) + 0.5) / n
+        pts = a[None, :] + t[:, None] * (b - a)[None, :]
+        keys = self._cell_keys(pts[:, :2])
+        pos = np.clip(np.searchsorted(self._keys, keys), 0, len(self._keys) - 1)
+        over = (self._keys[pos] == keys) & (self._top[pos] >= pts[:, 2] + cell - 1e-9)
+        return float(over.mean()) >= self._cfg.hidden_share
+
+
 def is_noise(voxels: VoxelLabels, nodes: np.ndarray, name: str, prior: SizePrior,
              cfg: SegmentConfig) -> bool:
     """Rule 3 of the default method (module docstring): whether a fragment is noise."""
     if len(nodes) < cfg.min_voxels:
         return True
-    return split_count(_measure(voxels, nodes)[0], name, prior, cfg) == 0
+    return split_count(_measure(voxels, nodes, _max_hole(name, prior))[0], name, prior,
+                       cfg) == 0
 
 
 def split_fragment(voxels: VoxelLabels, members: np.ndarray, name: str, prior: SizePrior,
@@ -224,24 +305,74 @@ def split_fragment(voxels: VoxelLabels, members: np.ndarray, name: str, prior: S
     """Rule 1 of the default method (module docstring) on one fragment: its instances' nodes."""
     pts = voxels.points[members]
     cell = voxels.voxel_size
-    area, extent = _measure(voxels, members)
+    hole = _max_hole(name, prior)
+    area, extent = _measure(voxels, members, hole)
     kmax = min(cfg.max_split, len(members) // cfg.min_voxels)
-    k = split_count(area, name, prior, cfg, extent)
+    k = split_count(area, name, prior, cfg, extent, cell)
     if k <= 1 or kmax < 2:
         return [members]
-    big = cfg.split_margin * max(prior.largest[name], prior.median[name])
+    big = cfg.split_margin * grown_area(prior.big(name), prior.longest.get(name),
+                                        cfg.label_spread * cell)
     small = prior.median[name] < cfg.small_cells * cell * cell
     for kk in range(max(2, int(np.ceil(area / big))), kmax + 1 if small else 0):
         part = _kmeans_xy(pts[:, :2], kk)
         groups = [members[part == p] for p in range(kk) if (part == p).any()]
-        if all(fits_one(_measure(voxels, g)[0], None, name, prior, cfg) for g in groups):
-            return groups
-    k = min(k, kmax)
-    part = _kmeans_xy(pts[:, :2], k)
-    return [members[part == p] for p in range(k) if (part == p).any()]
+        if all(fits_one(_measure(voxels, g, hole)[0], None, name, prior, cfg, cell)
+               for g in groups):
+            break
+    else:
+        k = min(k, kmax)
+        part = _kmeans_xy(pts[:, :2], k)
+        groups = [members[part == p] for p in range(k) if (part == p).any()]
+    return rejoin_cut(voxels.ijk(), groups, cfg.cut_fraction, cfg.cut_min_nodes)
 
 
-def _measure(voxels: VoxelLabels, nodes: np.ndarray) -> tuple[float, float]:
-    """(footprint area m², long side m) of ``nodes``."""
-    cells = footprint_cells(voxels.points[nodes], voxels.voxel_size)
+def rejoin_cut(ijk: np.ndarray, groups: list[np.ndarray], fraction: float,
+               min_nodes: int = 0) -> list[np.ndarray]:
+    """Join parts of one split that share too much of a cut to be separate objects.
+
+    ijk : (M, 3) int64 lattice indices of all nodes; groups : node index arrays, the parts.
+    Two parts, both of at least ``min_nodes`` nodes, are joined when the nodes of either that
+    have a 26-neighbour in the other number more than ``fraction`` times the smaller part's
+    node count (joins are transitive).
+    Returns the joined parts (a part joined with none is returned as it was).
+    """
+    if fraction <= 0 or len(groups) < 2:
+        return groups
+    from scipy.spatial import cKDTree
+
+    trees = [cKDTree(ijk[g]) for g in groups]
+    root = list(range(len(groups)))
+
+    def find(a: int) -> int:
+        while root[a] != a:
+            root[a] = root[root[a]]
+            a = root[a]
+        return a
+
+    for a in range(len(groups)):
+        for b in range(a + 1, len(groups)):
+            if min(len(groups[a]), len(groups[b])) < min_nodes:
+                continue
+            touch = sum(int(np.isfinite(trees[y].query(ijk[groups[x]],
+                                                          distance_upper_bound=1.8)[0]).sum())
+                        for x, y in ((a, b), (b, a)))
+            if touch > fraction * min(len(groups[a]), len(groups[b])):
+                root[find(a)] = find(b)
+    joined: dict[int, list[np.ndarray]] = {}
+    for a, g in enumerate(groups):
+        joined.setdefault(find(a), []).append(g)
+    return [np.concatenate(v) if len(v) > 1 else v[0] for v in joined.values()]
+
+
+def _max_hole(name: str, prior: SizePrior) -> float | None:
+    """Largest hole filled in a footprint of ``name``: the median single-instance footprint (a
+    larger hole is floor enclosed by several instances, not the inside of one)."""
+    return prior.median.get(name)
+
+
+def _measure(voxels: VoxelLabels, nodes: np.ndarray, max_hole: float | None = None
+             ) -> tuple[float, float]:
+    """(footprint area m², long side m) of ``nodes`` (holes up to ``max_hole`` m² filled)."""
+    cells = footprint_cells(voxels.points[nodes], voxels.voxel_size, max_hole)
     return float(len(cells)) * voxels.voxel_size ** 2, cells_extent(cells, voxels.voxel_size)

@@ -8,7 +8,9 @@ side or the hidden face where two objects touch removes voxels but hardly change
 
 A :class:`SizePrior` is learnt from scenes with ground truth (:meth:`SizePrior.from_instances`:
 footprints of ground-truth instances measured the same way), or falls back to
-:data:`TYPICAL_FOOTPRINT_M2`, common-sense sizes of indoor objects.
+:data:`TYPICAL_FOOTPRINT_M2`, common-sense sizes of indoor objects. A learnt prior also keeps how
+many instances each size came from and the pooled spread of sizes, so that a category seen once
+or twice is not split the moment an instance is a little larger (:meth:`SizePrior.big`).
 """
 
 from __future__ import annotations
@@ -35,9 +37,20 @@ TYPICAL_FOOTPRINT_M2: dict[str, tuple[float, float]] = {
 }
 
 
-def footprint_cells(points: np.ndarray, cell: float) -> np.ndarray:
+FEW = 5
+"""Categories measured fewer times than this get their largest usual size from the pooled
+spread of the others (:meth:`SizePrior.big`)."""
+
+
+def footprint_cells(points: np.ndarray, cell: float, max_hole: float | None = None
+                    ) -> np.ndarray:
     """(k, 2) int64 xy cells of side ``cell`` covered by ``points`` (n, 3) world, after closing
-    one-cell gaps and filling holes."""
+    one-cell gaps and filling holes.
+
+    max_hole : only holes up to this area, m², are filled (None: all). A hole larger than one
+        instance's footprint is not the unseen inside of an object but floor enclosed by
+        several objects (chairs all round a table).
+    """
     from scipy import ndimage
 
     ij = np.floor(np.asarray(points)[:, :2] / cell).astype(np.int64)
@@ -48,8 +61,15 @@ def footprint_cells(points: np.ndarray, cell: float) -> np.ndarray:
     mask = np.zeros(size, bool)
     mask[ij[:, 0] - lo[0], ij[:, 1] - lo[1]] = True
     mask = ndimage.binary_closing(mask, np.ones((3, 3), bool))
-    mask = ndimage.binary_fill_holes(mask)
-    return np.argwhere(mask) + lo
+    filled = ndimage.binary_fill_holes(mask)
+    if max_hole is not None:
+        holes, n = ndimage.label(filled & ~mask)
+        if n:
+            sizes = np.bincount(holes.ravel(), minlength=n + 1) * cell * cell
+            big = sizes > max_hole
+            big[0] = False
+            filled &= ~big[holes]
+    return np.argwhere(filled) + lo
 
 
 def footprint_area(points: np.ndarray, cell: float) -> float:
@@ -72,6 +92,16 @@ def cells_extent(cells: np.ndarray, cell: float) -> float:
     return float(max(du[best], dt[best])) * cell
 
 
+def grown_area(area: float, long_side: float | None, ring: float) -> float:
+    """Area, m², of a footprint of ``area`` m² grown by ``ring`` metres on every side, modelled as
+    a rectangle with long side ``long_side`` (m; a square when None or shorter than the square's
+    side): ``(long + 2 ring) (area / long + 2 ring)``."""
+    if ring <= 0 or area <= 0:
+        return area
+    long = max(long_side or 0.0, float(np.sqrt(area)))
+    return (long + 2.0 * ring) * (area / long + 2.0 * ring)
+
+
 def footprint_extent(points: np.ndarray, cell: float) -> float:
     """Long side, metres, of the footprint of ``points`` (n, 3) world (see :func:`cells_extent`)."""
     return cells_extent(footprint_cells(points, cell), cell)
@@ -81,7 +111,9 @@ def footprint_extent(points: np.ndarray, cell: float) -> float:
 class SizePrior:
     """Footprint of one instance per category: ``median``, ``largest`` and ``smallest`` usual
     area, m², and ``longest``, the largest usual long side of a footprint, metres
-    (:func:`footprint_extent`; categories without it are judged by area alone).
+    (:func:`footprint_extent`; categories without it are judged by area alone). ``counts``:
+    instances measured per category (empty for the typical prior); ``spread``: the median
+    largest-to-median ratio of the categories measured at least :data:`FEW` times (1: none).
 
     Learnt from measurements, ``largest`` is the largest single-instance footprint seen: a
     cluster no larger than that (times a margin) is never split, so categories whose sizes vary
@@ -93,6 +125,22 @@ class SizePrior:
     source: str = "typical sizes"
     smallest: dict[str, float] = field(default_factory=dict)
     longest: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    spread: float = 1.0
+
+    def big(self, label: str) -> float:
+        """The largest usual single footprint of ``label``, m²: the largest seen, but for a
+        category measured fewer than :data:`FEW` times at least ``spread`` times its median.
+
+        A largest size seen among one or two instances is no more than a median: the generator
+        (and the world) makes larger ones. ``spread`` is the typical largest-to-median ratio of
+        the categories measured at least :data:`FEW` times, pooled over them
+        (:meth:`from_instances`).
+        """
+        big = max(self.largest[label], self.median[label])
+        if 0 < self.counts.get(label, FEW) < FEW:
+            big = max(big, self.spread * self.median[label])
+        return big
 
     def small(self, label: str) -> float:
         """The smallest usual single footprint of ``label`` (half the median when unknown)."""
@@ -113,25 +161,31 @@ class SizePrior:
         labels with no measurement keep ``fallback``'s values (the typical prior by default)."""
         fb = SizePrior.typical() if fallback is None else fallback
         median, largest, smallest = dict(fb.median), dict(fb.largest), dict(fb.smallest)
-        longest = dict(fb.longest)
+        longest, counts = dict(fb.longest), dict(fb.counts)
+        ratios = []
         for label, areas in footprints.items():
             a = np.asarray([x for x in areas if x > 0], np.float64)
             if len(a):
                 median[label] = float(np.median(a))
                 largest[label] = float(a.max())
                 smallest[label] = float(a.min())
+                counts[label] = int(len(a))
+                if len(a) >= FEW:
+                    ratios.append(largest[label] / median[label])
         for label, sides in (extents or {}).items():
             e = [x for x in sides if x > 0]
             if e and label in median:
                 longest[label] = float(max(e))
-        return SizePrior(median, largest, source, smallest, longest)
+        spread = float(np.median(ratios)) if ratios else fb.spread
+        return SizePrior(median, largest, source, smallest, longest, counts, spread)
 
     def knows(self, label: str) -> bool:
         return label in self.median
 
     def to_dict(self) -> dict:
         return {"source": self.source, "median": self.median, "largest": self.largest,
-                "smallest": self.smallest, "longest": self.longest}
+                "smallest": self.smallest, "longest": self.longest, "counts": self.counts,
+                "spread": self.spread}
 
     @staticmethod
     def from_dict(d: dict, path: str | Path | None = None) -> "SizePrior":
@@ -140,15 +194,17 @@ class SizePrior:
             big = {str(k): float(v) for k, v in d["largest"].items()}
             small = {str(k): float(v) for k, v in d.get("smallest", {}).items()}
             long = {str(k): float(v) for k, v in d.get("longest", {}).items()}
+            counts = {str(k): int(v) for k, v in d.get("counts", {}).items()}
+            spread = float(d.get("spread", 1.0))
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise InputError(f"not a size prior ({exc}); expected {{'median': {{label: m2}}, "
                              f"'largest': {{label: m2}}}}", path) from exc
-        if set(med) != set(big) or not (set(small) | set(long)) <= set(med) or \
+        if set(med) != set(big) or not (set(small) | set(long) | set(counts)) <= set(med) or \
                 any(v <= 0 for v in (*med.values(), *big.values(), *small.values(),
-                                     *long.values())):
+                                     *long.values(), *counts.values())) or spread < 1.0:
             raise InputError("a size prior needs positive 'median' and 'largest' areas for the "
-                             "same labels", path)
-        return SizePrior(med, big, str(d.get("source", "file")), small, long)
+                             "same labels (and counts > 0, spread >= 1)", path)
+        return SizePrior(med, big, str(d.get("source", "file")), small, long, counts, spread)
 
     @staticmethod
     def load(path: str | Path) -> "SizePrior":
