@@ -84,3 +84,11 @@ def test_objects_the_capture_did_not_see_are_not_counted():
     unrecorded = GroundTruth("s", "single-room", rooms=(), objects=(
         chair(1, 0.0, None), chair(2, 3.0, None)), structures=())
     assert score_scene(seg, unrecorded, 0.04)["counts"]["chair"] == [2, 1]
+
+
+def test_mesh_voxels_are_segmented_without_label_spread():
+    from clr3d_core.segment import SegmentConfig
+
+    assert SegmentConfig.for_source("mesh", method="dbscan").label_spread == 0.0
+    assert SegmentConfig.for_source("mesh").method == SegmentConfig().method
+    assert SegmentConfig.for_source("field") == SegmentConfig()

@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         with ProgressBar("field", enabled=not getattr(args, "json", False)) as bar:
             ls = field_voxels(scene, args.preset, args.iterations, args.field_voxel,
                               progress=bar)
-    seg = segment(ls.voxels, SegmentConfig(method=args.method), prior)
+    seg = segment(ls.voxels, SegmentConfig.for_source(ls.source, method=args.method), prior)
     instance = np.full(ls.voxels.n, -1, np.int64)
     for inst in seg.instances:
         instance[inst.nodes] = inst.id

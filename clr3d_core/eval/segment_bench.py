@@ -248,14 +248,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                                if args.compare else [])
     records: dict[str, list] = {m: [] for m in methods}
     voxel_seconds = 0.0
-    # mesh voxels are exact: no fused-label spread to allow for
-    exact = {"label_spread": 0.0} if args.labels == "mesh" else {}
     for k, path in enumerate(scenes):
         tv = time.perf_counter()
         scene, ls = _scene_voxels(path, args)
         voxel_seconds += time.perf_counter() - tv
         for m in methods:
-            seg = segment(ls.voxels, SegmentConfig(method=m, **exact), prior)
+            seg = segment(ls.voxels, SegmentConfig.for_source(ls.source, method=m), prior)
             records[m].append(score_scene(seg, scene.ground_truth, ls.voxels.voxel_size))
         log.info("scene %d/%d %s done", k + 1, len(scenes), path.name)
     result: dict[str, Any] = {"dataset": str(root), "split": args.split, "scenes": len(scenes),

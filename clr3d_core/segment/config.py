@@ -136,6 +136,14 @@ class SegmentConfig:
     def replace(self, **changes) -> "SegmentConfig":
         return replace(self, **changes)
 
+    @classmethod
+    def for_source(cls, source: str, **settings) -> "SegmentConfig":
+        """The config for voxels of label source ``source`` (``field`` or ``mesh``, see
+        :mod:`.sources`): ground-truth mesh voxels are exact, so no fused-label spread is
+        allowed for (``label_spread`` 0)."""
+        exact = {"label_spread": 0.0} if source == "mesh" else {}
+        return cls(**{**exact, **settings})
+
     @staticmethod
     def help() -> dict[str, str]:
         """Field name -> help text."""
