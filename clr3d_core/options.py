@@ -6,6 +6,8 @@ that text (``field.metadata["help"]``) to explain each option.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from dataclasses import field
 from typing import Any
 
@@ -22,3 +24,10 @@ def option(default: Any, help: str) -> Any:
     if isinstance(default, (list, dict, set)):
         raise TypeError(f"option {help!r}: mutable default {default!r}; use a tuple")
     return field(default=default, metadata={"help": help})
+
+
+def config_key(config: Any) -> dict:
+    """A (frozen dataclass) config as the plain JSON dict a cache key compares: what
+    ``json.loads`` gives back for it (tuples become lists), so a key read back from a file
+    equals the key computed now."""
+    return json.loads(json.dumps(dataclasses.asdict(config)))

@@ -11,7 +11,6 @@ The camera has a 90 degree horizontal field of view (``fx = width / 2``) and squ
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import time
 from dataclasses import dataclass
@@ -23,7 +22,7 @@ import numpy as np
 from .. import storage
 from ..errors import InputError, SceneError
 from ..jobs import CancelToken, Progress, check, report
-from ..options import option
+from ..options import config_key, option
 from ..scene.structures import GroundTruth, Intrinsics
 from .agent import AgentConfig
 from .config import LEVELS
@@ -76,8 +75,8 @@ class GenerateConfig:
         from .questions import QUESTIONS_VERSION
 
         return {"level": self.level, "seed": self.seed, "views": self.n_views,
-                "size": f"{self.width}x{self.height}", "agent": _json_ready(self.agent),
-                "shading": _json_ready(self.shading),
+                "size": f"{self.width}x{self.height}", "agent": config_key(self.agent),
+                "shading": config_key(self.shading),
                 "questions": QUESTIONS_VERSION if self.questions else None}
 
     @property
@@ -90,11 +89,6 @@ class GenerateConfig:
         f = self.width / 2.0
         return Intrinsics(f, f, (self.width - 1) / 2.0, (self.height - 1) / 2.0, self.width,
                           self.height)
-
-
-def _json_ready(config) -> dict[str, Any]:
-    """A frozen dataclass config as a JSON-comparable dict (tuples become lists)."""
-    return json.loads(json.dumps(dataclasses.asdict(config)))
 
 
 def parse_size(text: str) -> tuple[int, int]:

@@ -12,6 +12,19 @@ the node::
 :func:`fuse_features` computes it in one pass over the frames (scatter-add); :func:`refine_l1`
 then optionally lowers the paper's L1 loss by gradient steps from that start.
 
+:class:`FusionConfig` chooses the weights ``w'`` of that mean (always a weighted L2 minimiser):
+the rendering weights of the samples within a band of one voxel around each ray's surface depth
+(the default; ``surface_band``), all of them (``surface_band=0``), or each ray's whole weight in
+the one node that holds its surface point (``deposit="surface"``). The rendering weights of a
+fast field spread a pixel over ~3 nodes along its ray, centred a little in front of the surface;
+a node that holds the edge of a small object (a cup on a table, a clock on a wall) then takes in
+the pixels of the larger surface behind or beside it; the band keeps each pixel on the surface it
+sees. Nodes that a ray reaches but whose ``w'`` are all 0 copy the nearest weighted node
+(``fill``), so every choice stores the nodes the rendering weights reach (the surface deposit
+adds the few nodes that hold a surface point with too little rendering weight). Measured on 3
+held-out generated rooms (``clr3d bench ground``, 3D mIoU, all samples -> one-voxel band ->
+surface deposit): semantic 0.880 -> 0.899 -> 0.918, lseg 0.620 -> 0.637 -> 0.606.
+
 Features are stored only on occupied nodes (``field.occupancy``) that some ray reached: a
 :class:`FeatureGrid` holds their flat-table rows (grid conventions of
 :mod:`clr3d_core.field.grid`) and an ``(M, D)`` table.
@@ -29,6 +42,7 @@ from ..errors import InputError, SceneError
 from ..field.frames import FrameData
 from ..field.grid import GridGeometry
 from ..jobs import CancelToken, Progress, check, report
+from ..options import config_key, option
 from ..storage import array_json, json_array, write_npz
 
 log = logging.getLogger(__name__)
@@ -44,7 +58,8 @@ class FeatureGrid:
     geometry : the grid (same as the field's).
     rows : (M,) int64 sorted flat-table rows of the nodes that hold a feature.
     features : (M, D) float32 features.
-    weight : (M,) float32 total rendering weight that reached each node.
+    weight : (M,) float32 total alignment weight ``w'`` that reached each node (the rendering
+        weight with the default :class:`FusionConfig`; 0 for nodes filled from a neighbour).
     """
 
     geometry: GridGeometry
@@ -79,6 +94,60 @@ class FeatureGrid:
         return out, found
 
 
+DEPOSITS = ("samples", "surface")
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Which alignment weights ``w'`` the closed-form fusion uses.
+
+    The fused feature of node ``k`` is always the minimiser of the weighted L2 alignment loss
+    ``sum_(r, i -> k) w'_(r,i) ||f_k - F(r)||^2`` (the rendering-weighted mean of the pixel
+    features reaching it, with ``w'`` for the weights). A ray's *surface depth* ``t_s`` is the
+    depth its band of samples is centred on: the observed depth where the frame has depth, else
+    the field's ray-cast iso-surface.
+    """
+
+    deposit: str = option("samples", "samples: every sample i of a ray r gives its rendering "
+                                     "weight w_i to the node that holds it (w' = w_i, limited "
+                                     "by surface_band); surface: the ray's whole weight "
+                                     "W_r = sum_i w_i goes to the one node that holds its "
+                                     "surface point o + t_s d")
+    surface_band: float = option(1.0, "with deposit 'samples': keep w' = w_i only for samples "
+                                      "within this many voxels of the ray's surface depth "
+                                      "(w' = 0 beyond), so a pixel's feature goes to the "
+                                      "surface it sees and not to the voxels its ray crosses "
+                                      "in front of or behind it; 0: no limit (w' = w_i, the "
+                                      "fusion before this option)")
+    fill: str = option("nearest", "nodes that some rendering weight reaches but whose w' are "
+                                  "all 0 (possible with surface_band or deposit 'surface') "
+                                  "have no loss, so any feature minimises it: 'nearest' gives "
+                                  "them the feature of the nearest node with weight (the "
+                                  "node's mean surface point, with deposit 'surface'), so the "
+                                  "grid keeps every node a ray reached; 'none' leaves them out")
+
+    def __post_init__(self) -> None:
+        if self.deposit not in DEPOSITS:
+            raise InputError(f"fusion deposit must be one of {DEPOSITS}, got {self.deposit!r}")
+        if not self.surface_band >= 0:
+            raise InputError(f"fusion surface_band must be non-negative (voxels), got "
+                             f"{self.surface_band}")
+        if self.fill not in ("nearest", "none"):
+            raise InputError(f"fusion fill must be 'nearest' or 'none', got {self.fill!r}")
+
+    def key(self) -> dict:
+        """JSON-serialisable identity, for the keys of caches that hold fused features."""
+        return config_key(self)
+
+
+def _band_weights(w, t, dir_norm, surface_t, band_m: float):
+    """The rendering weights ``w`` (R, S) of samples ``t`` (R, S), 0 where a sample lies more
+    than ``band_m`` metres from its ray's surface depth ``surface_t`` (R,); ``dir_norm`` (R,)
+    ray direction lengths (``t`` is in their units)."""
+    near = ((t - surface_t[:, None]) * dir_norm[:, None]).abs() <= band_m
+    return w * near
+
+
 def _feature_rays(K: np.ndarray, c2w: np.ndarray, img_hw, feat_hw):
     """Rays at feature-map resolution: intrinsics rescaled from the image to the map."""
     from ..field.frames import camera_rays
@@ -100,19 +169,26 @@ def _resample_depth(depth: np.ndarray, feat_hw) -> np.ndarray:
 
 
 def _frame_samples(volume, data: FrameData, i: int, feat_hw, slot_of, cfg, guide, chunk: int,
-                   min_weight: float = 0.0):
+                   min_weight: float = 0.0, fusion: FusionConfig | None = None,
+                   centroids=None):
     """Yield (ray index (n,), slot (n,), weight (n,)) per chunk of frame ``i``'s feature rays.
 
     volume : the field's :class:`~clr3d_core.field.density_volume.DensityVolume` (CPU).
     slot_of : (n_nodes,) int64 node row -> slot (-1: not stored).
+    fusion : the alignment weights ``w'`` (:class:`FusionConfig`; None: the defaults).
+    centroids : with deposit 'surface', an (n_slots, 4) float32 tensor into which each
+        deposit adds (W_r * surface point, W_r), world frame; else unused.
     Samples with the same ray and node are merged (weights summed; a ray meets each node's
     nearest-node cell once, so such samples are consecutive); samples whose rendering weight is
-    at most ``min_weight`` (and ``cfg.fast_alpha_threshold``) are dropped.
+    at most ``min_weight`` (and ``cfg.fast_alpha_threshold``) are dropped. Every node a kept
+    sample reaches is yielded, with weight 0 where ``w'`` is 0 (so callers see which nodes the
+    rendering weights reach); deposit 'surface' yields those pairs, then one pair per ray.
     """
     import torch
 
     from ..field.render import band_samples
 
+    fusion = fusion or FusionConfig()
     o, d = _feature_rays(data.K[i], data.c2w[i], data.hw, feat_hw)
     if data.depth is not None:
         centre = torch.from_numpy(_resample_depth(data.depth[i], feat_hw).reshape(-1).copy())
@@ -122,23 +198,40 @@ def _frame_samples(volume, data: FrameData, i: int, feat_hw, slot_of, cfg, guide
     hit = torch.isfinite(centre).nonzero().squeeze(1)
     m = int(slot_of.max()) + 1
     threshold = max(cfg.fast_alpha_threshold, min_weight)
+    band_m = fusion.surface_band * volume.geometry.voxel_size
     for start in range(0, len(hit), chunk):
         rays = hit[start:start + chunk]
         oo, dd = o[rays], d[rays]
         t, steps = band_samples(centre[rays], dd.norm(dim=1), cfg.band, cfg.band_samples, False)
         s = t.shape[1]
-        w = volume.weights(oo, dd, t, steps).reshape(-1)
+        w = volume.weights(oo, dd, t, steps)
+        if fusion.deposit == "surface":
+            aligned = torch.zeros_like(w)
+        elif band_m > 0:
+            aligned = _band_weights(w, t, dd.norm(dim=1), centre[rays], band_m)
+        else:
+            aligned = w
+        total = w.sum(1)
+        w, aligned = w.reshape(-1), aligned.reshape(-1)
         sel = (w > threshold).nonzero().squeeze(1)
         ray = sel // s
         pts = oo[ray] + dd[ray] * t.reshape(-1)[sel][:, None]
         slot = slot_of[volume.nearest_rows(pts)]
         ok = (slot >= 0).nonzero().squeeze(1)
-        ray, slot, wk = ray[ok], slot[ok], w[sel[ok]]
-        if len(ray) == 0:
-            continue
-        uniq, inv = torch.unique_consecutive(ray * m + slot, return_inverse=True)
-        wsum = torch.zeros(len(uniq)).index_add_(0, inv, wk)
-        yield rays[uniq // m], uniq % m, wsum
+        ray, slot, wk = ray[ok], slot[ok], aligned[sel[ok]]
+        if len(ray):
+            uniq, inv = torch.unique_consecutive(ray * m + slot, return_inverse=True)
+            wsum = torch.zeros(len(uniq)).index_add_(0, inv, wk)
+            yield rays[uniq // m], uniq % m, wsum
+        if fusion.deposit == "surface":
+            pts = oo + dd * centre[rays][:, None]
+            slot = slot_of[volume.nearest_rows(pts)]
+            ok = ((slot >= 0) & (total > threshold)).nonzero().squeeze(1)
+            if len(ok):
+                if centroids is not None:
+                    centroids.index_add_(0, slot[ok], torch.cat(
+                        [pts[ok] * total[ok, None], total[ok, None]], 1))
+                yield rays[ok], slot[ok], total[ok]
 
 
 def _slots(field):
@@ -177,53 +270,96 @@ def _feature_map(feature_maps, i: int, shape, first=None):
 
 
 class _SampleWeights:
-    """The sparse (pixel -> voxel slot) rendering weights of every frame, computed once.
+    """The sparse (pixel -> voxel slot) alignment weights of every frame, computed once.
 
     Frame ``i``'s weights are three (n_i,) arrays: pixel index (int32, row-major in the feature
-    map), slot (int32, in the table of occupied nodes) and weight (float32). Their memory is
-    12 bytes per (pixel, voxel) pair, far less than a D-wide accumulator over all occupied
-    voxels, and it tells which voxels any ray reached before any feature is read.
+    map), slot (int32, in the table of occupied nodes) and weight (float32, > 0). Their memory
+    is 12 bytes per (pixel, voxel) pair, far less than a D-wide accumulator over all occupied
+    voxels, and it tells which voxels any ray reached before any feature is read. ``touched``
+    marks the slots that some sample's rendering weight reached (a superset of those with an
+    alignment weight when :attr:`FusionConfig.surface_band` is set).
     """
 
     def __init__(self, field, data: FrameData, feat_hw, cfg, guide, min_weight: float,
-                 chunk: int, progress, cancel, total_steps: int) -> None:
+                 chunk: int, progress, cancel, total_steps: int,
+                 fusion: FusionConfig | None = None) -> None:
         import torch
 
         from ..field.density_volume import DensityVolume
 
+        fusion = fusion or FusionConfig()
         self.rows, slot_of = _slots(field)
         if len(self.rows) == 0:
             raise SceneError("the field has no occupied voxel to hold features")
         volume = DensityVolume(field, "cpu")
         self.wsum = torch.zeros(len(self.rows))
+        self.touched = torch.zeros(len(self.rows), dtype=torch.bool)
+        self.centroids = (torch.zeros(len(self.rows), 4)
+                          if fusion.deposit == "surface" else None)
         self.frames = []
         for i in range(data.n):
             check(cancel)
             parts = list(_frame_samples(volume, data, i, feat_hw, slot_of, cfg, guide, chunk,
-                                        min_weight))
+                                        min_weight, fusion, self.centroids))
             if parts:
                 pix, slot, w = (torch.cat(p) for p in zip(*parts))
             else:
                 pix = slot = torch.zeros(0, dtype=torch.int64)
                 w = torch.zeros(0)
+            self.touched[slot] = True
+            nz = w > 0
+            if not bool(nz.all()):
+                pix, slot, w = pix[nz], slot[nz], w[nz]
             self.wsum.index_add_(0, slot, w)
             self.frames.append((pix.int(), slot.int(), w))
             report(progress, i + 1, total_steps, "fusion weights")
 
     def compact(self):
-        """Renumber slots to the reached voxels only; returns their (k,) node rows and the
-        (k,) total weights."""
+        """Renumber slots to the voxels with an alignment weight; returns their (k,) node rows,
+        the (k,) total weights and the (u,) node rows that only the rendering weights reached."""
         import torch
 
         reached = self.wsum > 0
         new = torch.cumsum(reached.int(), 0, dtype=torch.int32) - 1
         self.frames = [(pix, new[slot.long()], w) for pix, slot, w in self.frames]
-        return self.rows[reached], self.wsum[reached]
+        if self.centroids is not None:
+            c = self.centroids[reached]
+            self.centroids = (c[:, :3] / c[:, 3:].clamp_min(1e-12)).double().numpy()
+        return self.rows[reached], self.wsum[reached], self.rows[self.touched & ~reached]
+
+
+def _fill_nearest(geometry: GridGeometry, rows: np.ndarray, features: np.ndarray,
+                  weight: np.ndarray, empty: np.ndarray, centroids: np.ndarray | None = None,
+                  chunk: int = 65536):
+    """Give the node rows ``empty`` (u,) the features of their nearest node of ``rows`` (k,)
+    with weight 0: nearest by the distance from the empty node's position to ``centroids``
+    (k, 3) world frame, the mean surface point each node holds, when given; else between node
+    positions. Returns the merged (sorted rows, (k + u, D) features, (k + u,) weights); the
+    features are written into one new array, ``chunk`` rows at a time."""
+    from scipy.spatial import cKDTree
+
+    if len(empty) == 0 or len(rows) == 0:
+        return rows, features, weight
+    origin = np.asarray(geometry.origin)
+    sites = (centroids if centroids is not None
+             else origin + geometry.unflat_index(rows) * geometry.voxel_size)
+    _, near = cKDTree(sites).query(origin + geometry.unflat_index(empty) * geometry.voxel_size,
+                                   k=1)
+    merged = np.sort(np.concatenate([rows, empty]))
+    at_rows, at_empty = np.searchsorted(merged, rows), np.searchsorted(merged, empty)
+    feats = np.empty((len(merged), features.shape[1]), features.dtype)
+    wts = np.zeros(len(merged), weight.dtype)
+    feats[at_rows] = features
+    wts[at_rows] = weight
+    for a in range(0, len(empty), chunk):
+        feats[at_empty[a:a + chunk]] = features[near[a:a + chunk]]
+    return merged, feats, wts
 
 
 def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
                   progress: Progress | None = None, cancel: CancelToken | None = None,
-                  chunk: int = 8192, min_weight: float = 1e-2) -> FeatureGrid:
+                  chunk: int = 8192, min_weight: float = 1e-2,
+                  fusion: FusionConfig | None = None) -> FeatureGrid:
     """Closed-form fusion of per-pixel features into the field's occupied voxels.
 
     Two passes: the rendering weights of every (pixel, voxel) pair are computed first (they do
@@ -243,13 +379,16 @@ def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
         accumulation.
     min_weight : samples with a rendering weight at most this are left out (they barely move
         the mean, and each kept sample costs a D-wide gather and scatter).
+    fusion : the alignment weights (:class:`FusionConfig`; None: its defaults).
 
     Returns
     -------
-    FeatureGrid with the rendering-weighted mean feature of every node some ray reached.
+    FeatureGrid with the ``w'``-weighted mean feature of every node some ray reached (nodes
+    without alignment weight filled as ``fusion.fill`` says).
     """
     import torch
 
+    fusion = fusion or FusionConfig()
     shape, first = _check_maps(feature_maps, data)
     h, w, dim = shape
     if data.depth is None and guide is None:
@@ -258,8 +397,8 @@ def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
         guide = SurfaceGuide(field)
     with torch.no_grad():
         weights = _SampleWeights(field, data, (h, w), cfg, guide, min_weight, chunk, progress,
-                                 cancel, 2 * data.n)
-        rows, wsum = weights.compact()
+                                 cancel, 2 * data.n, fusion)
+        rows, wsum, empty = weights.compact()
         acc = torch.zeros(len(rows), dim)
         buf = torch.empty(chunk, dim)
         for i, (pix, slot, wt) in enumerate(weights.frames):
@@ -273,16 +412,22 @@ def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
                 acc.index_add_(0, slot[a:a + chunk], part)
             report(progress, data.n + i + 1, 2 * data.n, "fusing features")
         acc.div_(wsum[:, None])
-    log.info("fused %d-d features into %d of %d occupied voxels", dim, len(rows),
-             len(weights.rows))
-    return FeatureGrid(field.geometry, rows.numpy().astype(np.int64), acc.numpy(),
-                       wsum.numpy())
+    rows, feats, wsum = rows.numpy().astype(np.int64), acc.numpy(), wsum.numpy()
+    if fusion.fill == "nearest":
+        rows, feats, wsum = _fill_nearest(field.geometry, rows, feats, wsum,
+                                          empty.numpy().astype(np.int64), weights.centroids)
+    log.info("fused %d-d features into %d of %d occupied voxels (%d of them from the nearest "
+             "surface voxel)", dim, len(rows), len(weights.rows),
+             len(empty) if fusion.fill == "nearest" else 0)
+    return FeatureGrid(field.geometry, rows, feats, wsum)
 
 
 def refine_l1(grid: FeatureGrid, field, data: FrameData, feature_maps, cfg, iterations: int = 20,
               lr: float = 1e-2, frames_per_step: int = 4, seed: int = 0, guide=None,
-              cancel: CancelToken | None = None) -> FeatureGrid:
-    """Lower the paper's L1 alignment loss ``sum_i w_i |f_i - F(r)|_1`` from ``grid`` (Adam).
+              cancel: CancelToken | None = None,
+              fusion: FusionConfig | None = None) -> FeatureGrid:
+    """Lower the paper's L1 alignment loss ``sum_i w'_i |f_i - F(r)|_1`` from ``grid`` (Adam),
+    with the weights ``w'`` of ``fusion`` (pass the one ``grid`` was fused with).
 
     Each step uses ``frames_per_step`` random frames. Returns a new :class:`FeatureGrid` on the
     same nodes.
@@ -312,7 +457,7 @@ def refine_l1(grid: FeatureGrid, field, data: FrameData, feature_maps, cfg, iter
         for i in rng.choice(data.n, min(frames_per_step, data.n), replace=False):
             fmap = _feature_map(feature_maps, int(i), shape, first)
             for ray, slot, wt in _frame_samples(volume, data, int(i), (h, w), slot_of, cfg,
-                                                guide, 8192):
+                                                guide, 8192, fusion=fusion):
                 loss = (wt[:, None] * (feats[slot] - fmap[ray]).abs()).sum() / max(len(ray), 1)
                 loss.backward()
                 total += float(loss.detach())
