@@ -8,6 +8,7 @@ import pytest
 
 from clr3d_core.cli import main as cli
 from clr3d_core.prepare import PreparedView, ask, load_prepared, prepare_scene, prepared_dir
+from clr3d_core.prepare.boxes import instance_boxes
 from clr3d_core.prepare.rooms import infer_room_type
 from clr3d_core.reason.phrases import ParseError
 from clr3d_core.scene import load_scene
@@ -127,6 +128,12 @@ def test_prepare_a_generated_room_then_reuse_it(generated):
     scene = load_scene(generated)
     p = prepare_scene(scene, "semantic", iterations=0, voxel_size=0.08)
     assert p.instances and p.mesh.n_faces > 0
+    # instance boxes are the contact-aware boxes of their voxels (prepare.boxes)
+    boxes = instance_boxes(p.points, p.node_instance, p.voxel_size)
+    for inst in p.instances:
+        assert np.allclose(inst.box_min, boxes[inst.id][0])
+        assert np.allclose(inst.box_max, boxes[inst.id][1])
+        assert np.allclose(inst.box_min, inst.points.min(axis=0))
     labelled = p.mesh.instance >= 0
     assert labelled.any() and (p.mesh.concept >= 0).mean() > 0.5
     # every instance's vertices lie near its box

@@ -21,6 +21,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stride", type=int, default=2, help="pixel-feature stride")
     p.add_argument("--iterations", type=int, default=None,
                    help="field iterations when the scene has no field yet (preset 'fast')")
+    p.add_argument("--head", default="default", metavar="default|none|WEIGHTS",
+                   help="3D context head refining pooled lseg features: 'default' the shipped "
+                        "weights when present, 'none' the pooled features, or a .pt path")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
 
 
@@ -46,7 +49,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     ext = get_extractor(args.features, stride=args.stride)
     with ProgressBar("features") as bar:
         sf = scene_features(scene, ext, args.features, args.stride, iterations=args.iterations,
-                            progress=bar)
+                            progress=bar, head=args.head)
     g = Grounder(sf.grid.features, ext.text_embeddings, cfg=GroundingConfig(
         threshold=args.threshold))
     t0 = time.perf_counter()

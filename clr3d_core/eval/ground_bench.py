@@ -4,8 +4,9 @@ For every scene of ``--split`` (default test) of a dataset made by ``clr3d datas
 scene's field (its checkpoint, or fitted with the ``fast`` preset) and the per-pixel features of
 ``--features`` fused into it (:func:`clr3d_core.grounding.scene_features.scene_features`) and
 pooled over the field's superpoints (``--pooling superpoints``, the default; ``voxel``: the
-per-voxel fused features), then :class:`clr3d_core.grounding.Grounder` over the default
-vocabulary (the generator's categories and the structure classes).
+per-voxel fused features) and, for ``lseg``, refined by the 3D context head (``--head``:
+:mod:`clr3d_core.grounding.context_head`), then :class:`clr3d_core.grounding.Grounder` over the
+default vocabulary (the generator's categories and the structure classes).
 
 Figures (JSON keys):
 
@@ -59,6 +60,10 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pooling", default="superpoints", choices=("superpoints", "voxel"),
                         help="3D labels from features pooled over superpoints (default) or "
                              "per voxel")
+    parser.add_argument("--head", default="default", metavar="default|none|WEIGHTS",
+                        help="3D context head refining pooled lseg features: 'default' the "
+                             "shipped weights when present, 'none' the pooled features (the "
+                             "ablation), or a .pt weights path")
 
 
 def _gt_voxel_labels(scene, points: np.ndarray, voxel: float, vocab: list[str]) -> np.ndarray:
@@ -116,7 +121,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     boundary_voxels = labelled_voxels = segments = 0
     sp_cfg = (superpoint_preset(args.features) if args.pooling == "superpoints"
               else SuperpointConfig(enabled=False))
-    syn_results, times = [], []
+    syn_results, times, head = [], [], None
     t_start = time.perf_counter()
     for path in scenes:
         scene = load_scene(path)
@@ -127,7 +132,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             pred = label_map(feats, text, lf.image.shape[:2])
             conf2 += confusion(pred, lf.label_index(vocab), k)
         sf = scene_features(scene, ext, args.features, args.stride, iterations=args.iterations,
-                            superpoints=sp_cfg)
+                            superpoints=sp_cfg, head=args.head)
         g = Grounder(sf.grid.features, ext.text_embeddings, vocab)
         points, voxel = sf.grid.points(), sf.grid.geometry.voxel_size
         truth = _gt_voxel_labels(scene, points, voxel, vocab)
@@ -139,6 +144,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         boundary_voxels += int((keep & ~inner).sum())
         labelled_voxels += int(keep.sum())
         segments += sf.superpoints.count if sf.superpoints is not None else len(points)
+        head = (sf.head or {}).get("context_head")
         pooled = {}
         for i in np.unique(truth[keep]):
             m = sf.fused.features[truth == i].mean(0)
@@ -164,7 +170,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "per_category_3d": s3.per_category,
             "miou_3d_interior": s3_inner.miou,
             "boundary_share_3d": boundary_voxels / labelled_voxels if labelled_voxels else 0.0,
-            "pooling": args.pooling, "segments": segments,
+            "pooling": args.pooling, "segments": segments, "head": head,
             "synonym_top1": right / len(syn_results) if syn_results else 0.0,
             "synonym_top1_swap": (sum(r["swap_top1"] for r in syn_results) / len(syn_results)
                                   if syn_results else 0.0),
@@ -183,7 +189,8 @@ def describe(r: dict[str, Any]) -> str:
             f"({r['seconds']:.0f} s)\n"
             f"  2D mIoU {r['miou_2d']:.3f} (pixel accuracy {r['pixel_accuracy_2d']:.3f})\n"
             f"  3D mIoU {r['miou_3d']:.3f} (voxel accuracy {r['voxel_accuracy_3d']:.3f}; "
-            f"{r['pooling']} pooling, {r['segments']} segments)\n"
+            f"{r['pooling']} pooling, {r['segments']} segments; context head "
+            f"{r.get('head') or 'none'})\n"
             f"  3D mIoU off object boundaries {r['miou_3d_interior']:.3f} (boundary voxels: "
             f"{100 * r['boundary_share_3d']:.1f}%)\n"
             f"  synonym top-1 {r['synonym_top1']:.2f} over {r['synonym_pairs']} pairs "

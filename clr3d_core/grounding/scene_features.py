@@ -22,6 +22,7 @@ import numpy as np
 
 from ..jobs import CancelToken, Progress, check
 from ..storage import array_json, json_array, write_json, write_npz
+from .context_head import head_key, refine_voxel_features, resolve_head, voxel_context
 from .superpoints import (SuperpointConfig, Superpoints, field_superpoints, pool_features,
                           superpoint_preset)
 
@@ -53,6 +54,9 @@ class SceneFeatures:
     fused : the per-voxel fused grid (the same object as ``grid`` when pooling is off).
     superpoints : the :class:`~clr3d_core.grounding.superpoints.Superpoints` of the grid's
         voxels, or None.
+    head : the cache-key entry of the context head that refined ``grid``
+        (:func:`~clr3d_core.grounding.context_head.head_key`; ``{"context_head": None}``
+        when none did), or None when there was no pooling.
     """
 
     grid: object
@@ -61,24 +65,30 @@ class SceneFeatures:
     notes: tuple[str, ...]
     fused: object = None
     superpoints: object = None
+    head: dict | None = None
 
 
 def _key(ckpt, extractor_name: str, stride: int) -> dict:
     from ..features.extractors import extractor_key
+    from ..features.fusion import FusionConfig
     from ..field.scene_field import checkpoint_key
 
     return {**checkpoint_key(ckpt), **extractor_key(extractor_name), "extractor": extractor_name,
-            "stride": int(stride), "version": 1}
+            "stride": int(stride), "fusion": FusionConfig().key(), "version": 1}
 
 
 def scene_features(scene, extractor, extractor_name: str, stride: int, preset_name: str = "fast",
                    iterations: int | None = None, progress: Progress | None = None,
                    cancel: CancelToken | None = None,
-                   superpoints: SuperpointConfig | None = None) -> SceneFeatures:
+                   superpoints: SuperpointConfig | None = None,
+                   head: str | None = "default") -> SceneFeatures:
     """Load or build the scene's feature grid for ``extractor`` and pool it over superpoints
     (see the module docstring). ``superpoints``: the over-segmentation (the extractor's
     :func:`~clr3d_core.grounding.superpoints.superpoint_preset` when None; ``enabled=False``:
-    per-voxel features)."""
+    per-voxel features). ``head``: the 3D context head applied to the pooled ``lseg`` features
+    (:func:`~clr3d_core.grounding.context_head.resolve_head`: ``"default"`` the shipped weights
+    when present, ``"none"`` the pooled features, or a weights path); other extractors and
+    per-voxel features are never refined."""
     from ..features import fuse_features, load_feature_grid, save_feature_grid
     from ..field import frame_data_from_scene
     from ..field.scene_field import scene_field
@@ -122,9 +132,15 @@ def scene_features(scene, extractor, extractor_name: str, stride: int, preset_na
         notes.append(f"reused the superpoints {sp_path}")
     from ..features.fusion import FeatureGrid
 
-    pooled = FeatureGrid(grid.geometry, grid.rows, pool_features(grid.features, sp, grid.weight),
-                         grid.weight)
-    return SceneFeatures(pooled, field, cfg, tuple(notes), grid, sp)
+    ctx_head = resolve_head(head) if extractor_name == "lseg" else None
+    if ctx_head is not None:
+        check(cancel)
+        feats = refine_voxel_features(ctx_head, voxel_context(field.cpu(), grid, sp))
+        notes.append(f"refined the pooled features with the context head {ctx_head.path}")
+    else:
+        feats = pool_features(grid.features, sp, grid.weight)
+    pooled = FeatureGrid(grid.geometry, grid.rows, feats, grid.weight)
+    return SceneFeatures(pooled, field, cfg, tuple(notes), grid, sp, head_key(ctx_head))
 
 
 def _label_distribution(features: np.ndarray, extractor) -> np.ndarray:

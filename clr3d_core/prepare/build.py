@@ -8,7 +8,9 @@
   ``lseg`` pixel encoder's labels over the default vocabulary, or the semantic masks
   (``semantic``, the paper's "w/ Semantic" oracle);
 * **instances and rooms**: :func:`clr3d_core.segment.segment` (the size-prior default method or
-  the paper's DBSCAN); room types are inferred from their objects (:mod:`.rooms`);
+  the paper's DBSCAN); room types are inferred from their objects (:mod:`.rooms`); instance
+  boxes are the voxel extents with the top face read where nothing rests on the instance
+  (:mod:`.boxes`), so that labels bleeding across a contact do not lift a support's top;
 * **mesh**: the field's iso-surface where the depth frames saw a surface
   (:func:`clr3d_core.field.extract_mesh` with the seen mask), each vertex given the concept,
   instance and room of the nearest labelled voxel within ``1.5`` voxels (a vertex farther from
@@ -24,6 +26,7 @@ import numpy as np
 from ..errors import InputError
 from ..jobs import CancelToken, Progress, check
 from ..reason.sceneview import Instance, Room
+from .boxes import instance_boxes
 from .rooms import GENERIC_ROOM, infer_room_type
 from .store import FEATURES, load_prepared, save_prepared
 from .structures import LabelledMesh, PreparedScene
@@ -70,7 +73,8 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     node_instance = np.full(vox.n, -1, np.int64)
     for inst in seg.instances:
         node_instance[inst.nodes] = inst.id
-    instances = tuple(Instance(i.id, i.label, i.room, i.box_min, i.box_max,
+    boxes = instance_boxes(vox.points, node_instance, vox.voxel_size)
+    instances = tuple(Instance(i.id, i.label, i.room, *boxes.get(i.id, (i.box_min, i.box_max)),
                                vox.points[i.nodes]) for i in seg.instances)
     rooms = tuple(Room(r.id, infer_room_type(instances[k].label for k in r.instance_ids
                                              if k < len(instances)),

@@ -5,8 +5,12 @@ The ``.npz`` holds the arrays (voxel points/labels/instances and the labelled me
 for: the field checkpoint's size and modification time (``{"checkpoint": null}`` when the scene
 has no checkpoint, e.g. a prepared scene built directly from voxels), the features (and the
 identity of their weights, :func:`~clr3d_core.features.extractors.extractor_key`), the method,
-the superpoint pooling settings of the features and the format version. :func:`load_prepared` returns None when the files are missing,
-unreadable or built for another key, so a stale cache is rebuilt rather than trusted.
+the superpoint pooling settings of the features, the context head's weights, the fusion and
+segmentation settings (:class:`~clr3d_core.features.fusion.FusionConfig`,
+:class:`~clr3d_core.segment.SegmentConfig`), the instance-box rule
+(:class:`~clr3d_core.prepare.boxes.BoxConfig`) and the format version. :func:`load_prepared`
+returns None when the files are missing, unreadable or built for another key, so a stale cache
+is rebuilt rather than trusted.
 Arrays are read with ``allow_pickle=False``.
 """
 
@@ -25,7 +29,7 @@ from .structures import LabelledMesh, PreparedScene
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3  # 3: instance boxes from prepare.boxes (contact-trimmed top)
 FEATURES = ("lseg", "semantic")
 _ARRAYS = ("points", "labels", "node_instance", "mesh_vertices", "mesh_faces", "mesh_colors",
            "mesh_concept", "mesh_instance", "mesh_room")
@@ -41,14 +45,21 @@ def prepared_dir(scene_root: str | Path, features: str) -> Path:
 def current_key(scene_root: str | Path, features: str, method: str) -> dict:
     """The key a valid cache of this scene, features and method must carry."""
     from ..features.extractors import extractor_key
+    from ..features.fusion import FusionConfig
     from ..field.checkpoint import checkpoint_path
     from ..field.scene_field import checkpoint_key
+    from ..grounding.context_head import default_head_key
     from ..grounding.superpoints import superpoint_preset
+    from ..options import config_key
+    from ..segment import SegmentConfig
+    from .boxes import BoxConfig
 
     ckpt = checkpoint_path(scene_root)
     field = checkpoint_key(ckpt) if ckpt.is_file() else {"checkpoint": None}
     return {**field, **extractor_key(features), "features": features, "method": method,
-            "superpoints": superpoint_preset(features).key(), "version": FORMAT_VERSION}
+            "superpoints": superpoint_preset(features).key(), **default_head_key(features),
+            "fusion": FusionConfig().key(), "segment": config_key(SegmentConfig()),
+            "boxes": config_key(BoxConfig()), "version": FORMAT_VERSION}
 
 
 def save_prepared(prepared: PreparedScene) -> Path:

@@ -3,11 +3,13 @@
 * ``field`` — the pipeline's path: the scene's radiance field (the checkpoint under
   ``SCENE/.clr3d/field/`` when present, else fitted with a preset and saved there) and
   per-pixel labels — from the semantic masks (one-hot of each pixel's instance label, plus a
-  "no label" channel: the paper's "w/ Semantic" setting) or from the ``lseg`` pixel encoder
-  (argmax against the text embeddings of the label names) — fused into the occupied voxels
-  (:func:`clr3d_core.features.fuse_features`); the fused label scores are pooled over the
-  field's superpoints (:mod:`clr3d_core.grounding.superpoints`: every voxel of a segment takes
-  the segment's rendering-weighted mean scores), each node takes its argmax label, and its
+  "no label" channel: the paper's "w/ Semantic" setting) fused into the occupied voxels
+  (:func:`clr3d_core.features.fuse_features`) and pooled over the field's superpoints
+  (:mod:`clr3d_core.grounding.superpoints`: every voxel of a segment takes the segment's
+  rendering-weighted mean scores), each node taking its argmax label — or from the ``lseg``
+  pixel encoder: grounding's voxel features (fused, pooled over superpoints and refined by the
+  3D context head, :mod:`clr3d_core.grounding.context_head`), each node labelled by the argmax
+  against the text embeddings of the label names. A node's
   density is the one-voxel alpha ``1 - exp(-sigma)`` in [0, 1], so the paper's threshold 0.5
   applies.
   The semantic masks are labelled with the scene's own label names; ``lseg`` reads no ground
@@ -154,32 +156,11 @@ class OneHotMaps:
         return self._eye[self._lut[ids]]
 
 
-class LsegLabelMaps(OneHotMaps):
-    """Per-frame one-hot maps of the ``lseg`` pixel encoder's labels: each pixel's embedding is
-    compared with the text embeddings of ``names`` and takes the best (argmax); no ground truth
-    is read. Same channels as :class:`OneHotMaps` (the "no label" channel stays empty)."""
-
-    def __init__(self, scene, names: tuple[str, ...], stride: int = 2) -> None:
-        from ..features.lseg import LsegExtractor
-        from ..scene import images
-
-        self._frames = scene.frames
-        self._read = images.load_image
-        self._extractor = LsegExtractor(stride=stride)
-        self._text = self._extractor.text_embeddings(names)
-        self._eye = np.eye(len(names) + 1, dtype=np.float32)
-
-    def __getitem__(self, i: int) -> np.ndarray:
-        from ..features.segmentation_scores import label_map
-
-        feats = self._extractor.extract(self._read(self._frames[i]))
-        return self._eye[label_map(feats, self._text, feats.shape[:2])]
-
-
 def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None,
                  voxel_size: float | None = None, stride: int = 1, device: str = "cpu",
                  features: str = "semantic", progress: Progress | None = None,
-                 cancel: CancelToken | None = None, superpoints=None) -> LabelledScene:
+                 cancel: CancelToken | None = None, superpoints=None,
+                 head: str | None = "default") -> LabelledScene:
     """The ``field`` source (see the module docstring).
 
     When the scene has no field checkpoint, one is fitted with preset ``preset_name`` (its
@@ -187,14 +168,21 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     are kept in ``SCENE/.clr3d/segment/voxels_<features>.npz`` and reused while the checkpoint
     file is unchanged. ``features`` is
     ``semantic`` (the semantic masks, subsampled by ``stride``) or ``lseg`` (the trained pixel
-    encoder's per-pixel argmax over the scene's label names; needs its shipped weights).
+    encoder's features, subsampled by ``max(stride, 2)``, fused, pooled over superpoints and
+    refined by the 3D context head exactly as grounding does it
+    (:func:`~clr3d_core.grounding.scene_features.scene_features`), each voxel labelled by the
+    argmax of its feature against the text embeddings of the default vocabulary; needs the
+    shipped encoder weights).
     ``superpoints`` is the :class:`~clr3d_core.grounding.superpoints.SuperpointConfig` of the
     pooling (:func:`~clr3d_core.grounding.superpoints.superpoint_preset` of ``features`` when
-    None; ``enabled=False``: per-voxel argmax).
+    None; ``enabled=False``: per-voxel argmax). ``head``: the ``lseg`` path's context head
+    (:func:`~clr3d_core.grounding.context_head.resolve_head`: ``"default"``, ``"none"`` or a
+    weights path); part of the cache key.
     """
     from ..features import fuse_features
     from ..field import checkpoint_path, frame_data_from_scene
     from ..field.scene_field import scene_field
+    from ..grounding.context_head import head_key, resolve_head
     from ..grounding.superpoints import field_superpoints, pooled_per_voxel, superpoint_preset
 
     sp_cfg = superpoints or superpoint_preset(features)
@@ -204,9 +192,11 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
         raise SceneError("the 'field' source with semantic features needs semantic masks on "
                          "every frame", scene.root)
     labels = _labels_of(scene) if features == "semantic" else {}
+    ctx_head = resolve_head(head) if features == "lseg" and sp_cfg.enabled else None
+    hkey = head_key(ctx_head) if features == "lseg" else {}
     ckpt = checkpoint_path(scene.root)
     cache = scene.output_dir / "segment" / f"voxels_{features}.npz"
-    cached = _read_cache(cache, ckpt, stride, features, sp_cfg)
+    cached = _read_cache(cache, ckpt, stride, features, sp_cfg, hkey)
     if cached is not None:
         return LabelledScene(cached, "field", None, (f"reused the fused labels {cache}",))
     data = frame_data_from_scene(scene)
@@ -216,47 +206,71 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     notes = [sf.note]
     if features == "semantic":
         names = tuple(sorted(set(labels.values())))
-        maps = OneHotMaps(scene, names, labels, stride)
+        grid = fuse_features(field.cpu(), data, OneHotMaps(scene, names, labels, stride), cfg,
+                             progress=progress, cancel=cancel)
+        scores = grid.features
+        if sp_cfg.enabled:
+            sp = field_superpoints(field.cpu(), grid.rows, grid.features, sp_cfg)
+            scores = pooled_per_voxel(grid.features, sp, grid.weight)
+            notes.append(f"pooled the fused labels over {sp.count} superpoints")
+        lab = scores[:, :len(names)].argmax(1).astype(np.int64)
+        lab[scores.argmax(1) == len(names)] = -1
     else:
-        from ..grounding.concepts import default_vocabulary
-
-        names = default_vocabulary()
-        maps = LsegLabelMaps(scene, names, max(stride, 2))
-    grid = fuse_features(field.cpu(), data, maps, cfg,
-                         progress=progress, cancel=cancel)
-    scores = grid.features
-    if sp_cfg.enabled:
-        sp = field_superpoints(field.cpu(), grid.rows, grid.features, sp_cfg)
-        scores = pooled_per_voxel(grid.features, sp, grid.weight)
-        notes.append(f"pooled the fused labels over {sp.count} superpoints")
-    lab = scores[:, :len(names)].argmax(1).astype(np.int64)
-    lab[scores.argmax(1) == len(names)] = -1
+        grid, names, lab, more = _lseg_labels(scene, max(stride, 2), sp_cfg, ctx_head,
+                                              progress, cancel)
+        notes += more
     sigma = field.node_sigma().reshape(-1).cpu().numpy()[grid.rows]
     density = (1.0 - np.exp(-sigma)).astype(np.float32)
     vox = VoxelLabels(grid.points(), grid.geometry.voxel_size, lab, names, density)
-    _write_cache(cache, ckpt, stride, features, sp_cfg, vox)
+    _write_cache(cache, ckpt, stride, features, sp_cfg, vox, hkey)
     return LabelledScene(vox, "field", None, tuple(notes))
 
 
-def _cache_key(ckpt, stride: int, features: str, sp_cfg) -> dict:
+def _lseg_labels(scene, stride: int, sp_cfg, ctx_head, progress, cancel):
+    """The ``lseg`` labels: grounding's grid (:func:`~clr3d_core.grounding.scene_features.
+    scene_features`, pooled and refined by ``ctx_head``) and each voxel's argmax against the
+    default vocabulary. Returns (grid, names, (M,) int64 labels, notes)."""
+    from ..features.lseg import LsegExtractor
+    from ..grounding.concepts import default_vocabulary
+    from ..grounding.scene_features import scene_features
+
+    ext = LsegExtractor(stride=stride)
+    names = default_vocabulary()
+    sf = scene_features(scene, ext, "lseg", stride, progress=progress, cancel=cancel,
+                        superpoints=sp_cfg,
+                        head=ctx_head.path if ctx_head is not None else "none")
+    text = np.asarray(ext.text_embeddings(names), np.float32)
+    feats = sf.grid.features
+    lab = np.full(len(feats), -1, np.int64)
+    for s in range(0, len(feats), 65536):
+        f = feats[s:s + 65536]
+        lab[s:s + 65536] = np.where(np.abs(f).sum(1) > 0, (f @ text.T).argmax(1), -1)
+    return sf.grid, names, lab, list(sf.notes[1:])
+
+
+def _cache_key(ckpt, stride: int, features: str, sp_cfg, head: dict | None = None) -> dict:
     from ..features.extractors import extractor_key
+    from ..features.fusion import FusionConfig
     from ..field.scene_field import checkpoint_key
 
     return {**checkpoint_key(ckpt), **extractor_key(features), "stride": int(stride),
-            "superpoints": sp_cfg.key(), "version": 3}
+            "superpoints": sp_cfg.key(), **(head or {}), "fusion": FusionConfig().key(),
+            "version": 4 if features == "lseg" else 3}
 
 
-def _write_cache(path, ckpt, stride: int, features: str, sp_cfg, vox: VoxelLabels) -> None:
+def _write_cache(path, ckpt, stride: int, features: str, sp_cfg, vox: VoxelLabels,
+                 head: dict | None = None) -> None:
     """Keep the fused labelled voxels beside the field (valid while the checkpoint is)."""
     from ..storage import json_array, write_npz
 
-    meta = {"key": _cache_key(ckpt, stride, features, sp_cfg),
+    meta = {"key": _cache_key(ckpt, stride, features, sp_cfg, head),
             "label_names": list(vox.label_names), "voxel_size": vox.voxel_size}
     write_npz(path, meta=json_array(meta), points=vox.points,
               labels=vox.labels, density=vox.density)
 
 
-def _read_cache(path, ckpt, stride: int, features: str, sp_cfg) -> VoxelLabels | None:
+def _read_cache(path, ckpt, stride: int, features: str, sp_cfg,
+                head: dict | None = None) -> VoxelLabels | None:
     """The cached labelled voxels of :func:`_write_cache`, or None when missing or stale."""
     from ..storage import array_json
 
@@ -265,7 +279,7 @@ def _read_cache(path, ckpt, stride: int, features: str, sp_cfg) -> VoxelLabels |
     try:
         with np.load(path, allow_pickle=False) as z:
             meta = array_json(z["meta"])
-            if meta.get("key") != _cache_key(ckpt, stride, features, sp_cfg):
+            if meta.get("key") != _cache_key(ckpt, stride, features, sp_cfg, head):
                 return None
             return VoxelLabels(z["points"], float(meta["voxel_size"]),
                                z["labels"].astype(np.int64), tuple(meta["label_names"]),

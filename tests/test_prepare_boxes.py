@@ -1,0 +1,153 @@
+"""Instance boxes of prepared scenes: the top face is read where nothing rests on the instance
+(``clr3d_core.prepare.boxes``), so labels bleeding across a contact keep the contact relations."""
+
+import numpy as np
+import pytest
+
+from clr3d_core.errors import InputError
+from clr3d_core.prepare.boxes import BoxConfig, instance_boxes
+from clr3d_core.reason.relations import GeometricRelations
+from clr3d_core.reason.sceneview import Instance
+
+V = 0.04  # voxel size, metres; centres at integer multiples of V
+
+
+def _block(x0, x1, y0, y1, z0, z1):
+    """(n, 3) voxel centres filling the lattice cells with centres in the given ranges."""
+    axes = [np.arange(round(a / V), round(b / V) + 1) * V for a, b in
+            ((x0, x1), (y0, y1), (z0, z1))]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+def _scene(*parts):
+    """Points and instance ids from ``(instance id, points)`` pairs (later parts win a voxel)."""
+    owner: dict[tuple[int, int, int], int] = {}
+    for k, pts in parts:
+        for p in np.rint(pts / V).astype(int):
+            owner[tuple(p)] = k
+    keys = np.array(list(owner), float) * V
+    return keys, np.array(list(owner.values()), np.int64)
+
+
+def _instance(k, label, boxes):
+    lo, hi = boxes[k]
+    return Instance(k, label, 0, lo, hi)
+
+
+def _table_with_cup(bleed: bool):
+    """A table (top slab 0.68-0.72 m, four legs) and a cup on it (0.76-0.92 m, 3x3 columns);
+    with ``bleed`` the cup's middle column carries the table's instance up to 0.84 m, as fused
+    labels do at a contact."""
+    table = np.vstack([_block(0.0, 1.0, 0.0, 0.6, 0.68, 0.72),
+                       *(_block(x, x, y, y, 0.0, 0.64) for x in (0.0, 1.0) for y in (0.0, 0.6))])
+    cup = _block(0.40, 0.48, 0.20, 0.28, 0.76, 0.92)
+    parts = [(0, table), (1, cup)]
+    if bleed:
+        parts.append((0, _block(0.44, 0.44, 0.24, 0.24, 0.76, 0.84)))
+    return _scene(*parts)
+
+
+def test_a_support_top_ignores_the_labels_bled_from_what_rests_on_it():
+    points, inst = _table_with_cup(bleed=True)
+    plain = instance_boxes(points, inst, V, BoxConfig(trim_top=False))
+    boxes = instance_boxes(points, inst, V)
+    assert plain[0][1][2] == pytest.approx(0.84)  # the bleed lifts the plain extent
+    assert boxes[0][1][2] == pytest.approx(0.72)  # the table's own surface
+    assert np.allclose(boxes[1], plain[1])  # nothing rests on the cup
+    rel = GeometricRelations()
+    table, cup = _instance(0, "table", boxes), _instance(1, "cup", boxes)
+    assert rel.score("on_top_of", cup, (table,)) > 0
+    assert rel.score("above", cup, (table,)) > 0
+    old_table, old_cup = _instance(0, "table", plain), _instance(1, "cup", plain)
+    assert rel.score("on_top_of", old_cup, (old_table,)) < 0  # what the plain extent said
+
+
+def test_without_bleed_the_box_is_the_voxel_extent():
+    points, inst = _table_with_cup(bleed=False)
+    plain = instance_boxes(points, inst, V, BoxConfig(trim_top=False))
+    boxes = instance_boxes(points, inst, V)
+    for k in (0, 1):
+        assert np.allclose(boxes[k], plain[k])
+    lo, hi = boxes[0]
+    assert lo == pytest.approx((0.0, 0.0, 0.0)) and hi == pytest.approx((1.0, 0.6, 0.72))
+
+
+def test_an_objects_own_top_is_kept_where_it_stands_beside_or_under_another():
+    # a chair whose seat (0.44 m) is pushed under a table top (0.68-0.72 m) and whose back
+    # (up to 0.88 m) stands beside the table's edge
+    table = _block(0.0, 1.0, 0.0, 0.6, 0.68, 0.72)
+    chair = np.vstack([_block(0.2, 0.6, 0.40, 0.80, 0.40, 0.44),
+                       _block(0.2, 0.6, 0.84, 0.84, 0.44, 0.88)])
+    points, inst = _scene((0, table), (1, chair))
+    boxes = instance_boxes(points, inst, V)
+    assert boxes[1][1][2] == pytest.approx(0.88)
+    assert boxes[0][1][2] == pytest.approx(0.72)
+
+
+def test_an_object_covered_everywhere_keeps_its_extent():
+    # a bowl on a shelf board with the next board just above it: every column is covered
+    shelf = np.vstack([_block(0.0, 0.8, 0.0, 0.3, 0.40, 0.40),
+                       _block(0.0, 0.8, 0.0, 0.3, 0.56, 0.56)])
+    bowl = _block(0.3, 0.4, 0.1, 0.2, 0.44, 0.52)
+    points, inst = _scene((0, shelf), (1, bowl))
+    boxes = instance_boxes(points, inst, V)
+    assert boxes[1][1][2] == pytest.approx(0.52)
+    # the shelf's top board shows where the bowl is not
+    assert boxes[0][1][2] == pytest.approx(0.56)
+
+
+def test_voxels_without_an_instance_are_ignored_and_inputs_checked():
+    points, inst = _table_with_cup(bleed=False)
+    inst = inst.copy()
+    inst[:5] = -1
+    assert set(instance_boxes(points, inst, V)) == {0, 1}
+    assert instance_boxes(points[:0], inst[:0], V) == {}
+    with pytest.raises(InputError, match="instance ids"):
+        instance_boxes(points, inst[:-1], V)
+    with pytest.raises(InputError, match="voxel size"):
+        instance_boxes(points, inst, 0.0)
+    with pytest.raises(InputError, match="BoxConfig"):
+        BoxConfig(contact_cells=-1)
+
+
+def test_a_floor_standing_neighbour_never_lowers_a_top():
+    # a floor lamp (base 0-0.08 m, pole up to 1.60 m) one cell beside a 2 m wardrobe: the
+    # wardrobe touches the pole's top column but stands no higher, so the lamp keeps its height
+    wardrobe = _block(0.0, 0.6, 0.0, 0.6, 0.0, 2.0)
+    lamp = np.vstack([_block(0.68, 0.84, 0.0, 0.16, 0.0, 0.08),
+                      _block(0.68, 0.68, 0.08, 0.08, 0.12, 1.60)])
+    points, inst = _scene((0, wardrobe), (1, lamp))
+    boxes = instance_boxes(points, inst, V)
+    assert boxes[1][1][2] == pytest.approx(1.60)
+    assert boxes[0][1][2] == pytest.approx(2.0)
+
+
+def _prepared_from_voxels(tmp_path, points, inst, labels, cfg):
+    from clr3d_core.prepare import LabelledMesh, PreparedScene
+    from clr3d_core.reason.sceneview import Room
+
+    boxes = instance_boxes(points, inst, V, cfg)
+    names = ("table", "cup")
+    instances = tuple(Instance(k, labels[k], 0, *boxes[k], points[inst == k]) for k in (0, 1))
+    empty = np.zeros((0, 3))
+    mesh = LabelledMesh(empty, np.zeros((0, 3), np.int64), np.zeros((0, 3), np.uint8),
+                        *(np.zeros(0, np.int64) for _ in range(3)), names)
+    return PreparedScene(tmp_path, "semantic", "default", points, V,
+                         np.array([names.index(labels[k]) for k in inst], np.int64), names,
+                         inst, instances, (Room(0, "room"),), mesh)
+
+
+def test_asking_what_is_on_the_table_finds_the_cup_despite_the_bleed(tmp_path):
+    from clr3d_core.prepare import PreparedView, ask
+    from features_text_model import HashTextEncoder
+
+    points, inst = _table_with_cup(bleed=True)
+    labels = {0: "table", 1: "cup"}
+    answers = {}
+    for name, cfg in (("plain", BoxConfig(trim_top=False)), ("default", BoxConfig())):
+        p = _prepared_from_voxels(tmp_path, points, inst, labels, cfg)
+        view = PreparedView(p, embed=HashTextEncoder().encode)
+        answers[name] = (ask(p, "What is on top of the table?", view=view).answer,
+                         ask(p, "How many objects are on top of the table?", view=view).answer)
+    assert answers["default"] == ("cup", "1")
+    assert answers["plain"] == ("unknown", "0")  # what the voxel extent answered
