@@ -138,7 +138,7 @@ def test_save_load_round_trip_with_weights_only(tmp_path, text):
         load_context_head(tmp_path / "missing.pt")
     (tmp_path / "bad.pt").write_bytes(b"not a state dict")
     (tmp_path / "bad.json").write_text(meta.read_text())
-    with pytest.raises(InputError, match="unreadable"):
+    with pytest.raises(InputError, match="not a readable weights file"):
         load_context_head(tmp_path / "bad.pt")
 
 

@@ -153,11 +153,11 @@ def test_bad_weights_are_refused(tmp_path):
     bad.write_bytes(b"garbage")
     bad.with_suffix(".json").write_text(json.dumps({"format": "clr3d-pixel-encoder",
                                                     "version": 1, "config": {}}))
-    with pytest.raises(InputError, match="unreadable"):
+    with pytest.raises(InputError, match="not a readable weights file"):
         load_pixel_encoder(bad)
     bad.with_suffix(".json").write_text(json.dumps({"format": "clr3d-pixel-encoder",
                                                     "version": 99, "config": {}}))
-    with pytest.raises(InputError, match="version-1"):
+    with pytest.raises(InputError, match="version 99 is not supported"):
         load_pixel_encoder(bad)
     with pytest.raises(InputError, match="blocks"):
         PixelEncoderConfig(blocks=(0, 1, 1))

@@ -21,7 +21,6 @@ They are made by ``clr3d train pixel-encoder`` (:mod:`.lseg_train`).
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import sys
@@ -221,67 +220,33 @@ class PixelEncoder:
     # -- files ---------------------------------------------------------------------------------
 
     def save(self, path: str | Path, overwrite: bool = False) -> tuple[Path, Path]:
-        """Write ``path`` (.pt state dict) and ``path.with_suffix('.json')`` atomically.
+        """Write ``path`` (.pt state dict) and ``path.with_suffix('.json')`` atomically
+        (:func:`~clr3d_core.model_files.save_model_files`: OutputExistsError when either exists
+        and ``overwrite`` is false)."""
+        from ..model_files import save_model_files
 
-        Raises OutputExistsError when either exists and ``overwrite`` is false.
-        """
-        import io
-
-        import torch
-
-        from ..errors import OutputExistsError
-        from ..storage import write_bytes, write_json
-
-        path = Path(path)
-        if path.suffix != ".pt":
-            raise InputError("pixel-encoder weights must be a .pt file", path)
-        meta_path = path.with_suffix(".json")
-        for p in (path, meta_path):
-            if p.exists() and not overwrite:
-                raise OutputExistsError("already exists (use --force to replace it)", p)
-        buf = io.BytesIO()
-        torch.save({k: v.detach().cpu() for k, v in self.module.state_dict().items()}, buf)
-        write_bytes(path, buf.getvalue())
-        write_json(meta_path, {"format": FORMAT, "version": VERSION,
-                               "config": self.cfg.to_dict(), "vocabulary": list(self.vocabulary),
-                               **self.meta})
-        return path, meta_path
+        return save_model_files(self.module, path, {
+            "format": FORMAT, "version": VERSION, "config": self.cfg.to_dict(),
+            "vocabulary": list(self.vocabulary), **self.meta}, overwrite)
 
 
 def load_pixel_encoder(path: str | Path | None = None) -> PixelEncoder:
-    """Read weights written by :meth:`PixelEncoder.save` (``torch.load(weights_only=True)``).
+    """Read weights written by :meth:`PixelEncoder.save`
+    (:func:`~clr3d_core.model_files.read_model_files`, ``torch.load(weights_only=True)``).
 
     path : the ``.pt`` file; None uses :func:`shipped_weights_path`. The ``.json`` beside it
         gives the config. Raises InputError naming the file when either is missing or wrong.
     """
-    import torch
+    from ..model_files import load_state, read_model_files
 
     path = Path(path) if path is not None else shipped_weights_path()
-    meta_path = path.with_suffix(".json")
-    if not path.is_file():
-        raise InputError("pixel-encoder weights not found; train them with 'clr3d train "
-                         "pixel-encoder DATASET' or pass another path", path)
-    if not meta_path.is_file():
-        raise InputError("the pixel encoder's config file is missing beside its weights",
-                         meta_path)
-    try:
-        meta = json.loads(meta_path.read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"unreadable pixel-encoder config ({exc})", meta_path) from exc
-    if meta.get("format") != FORMAT or meta.get("version") != VERSION:
-        raise InputError(f"not a version-{VERSION} pixel-encoder config", meta_path)
+    meta, state = read_model_files(path, FORMAT, VERSION, "train them with 'clr3d train "
+                                   "pixel-encoder DATASET' or pass another path")
     cfg = PixelEncoderConfig.from_dict(meta.get("config", {}))
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any unreadable file is the user's to fix
-        raise InputError(f"unreadable pixel-encoder weights ({exc})", path) from exc
     extra = {k: v for k, v in meta.items() if k not in ("format", "version", "config",
                                                           "vocabulary")}
     enc = PixelEncoder(cfg, tuple(meta.get("vocabulary", ())), extra)
-    try:
-        enc.module.load_state_dict(state)
-    except (RuntimeError, TypeError) as exc:
-        raise InputError(f"weights do not match their config ({exc})", path) from exc
+    load_state(enc.module, state, path)
     enc.module.eval()
     return enc
 

@@ -30,7 +30,6 @@ equals the pooled direction until training teaches it otherwise.
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -283,28 +282,14 @@ class ContextHead:
         return out.astype(np.float32)
 
     def save(self, path: str | Path, overwrite: bool = False) -> tuple[Path, Path]:
-        """Write ``path`` (.pt state dict) and its ``.json`` (config, metadata) atomically;
-        OutputExistsError when either exists and ``overwrite`` is false."""
-        import io
+        """Write ``path`` (.pt state dict) and its ``.json`` (config, metadata) atomically
+        (:func:`~clr3d_core.model_files.save_model_files`: OutputExistsError when either exists
+        and ``overwrite`` is false)."""
+        from ..model_files import save_model_files
 
-        import torch
-
-        from ..errors import OutputExistsError
-        from ..storage import write_bytes, write_json
-
-        path = Path(path)
-        if path.suffix != ".pt":
-            raise InputError("context-head weights must be a .pt file", path)
-        meta_path = path.with_suffix(".json")
-        for p in (path, meta_path):
-            if p.exists() and not overwrite:
-                raise OutputExistsError("already exists (use --force to replace it)", p)
-        buf = io.BytesIO()
-        torch.save({k: v.detach().cpu() for k, v in self.module.state_dict().items()}, buf)
-        write_bytes(path, buf.getvalue())
-        write_json(meta_path, {"format": FORMAT, "version": VERSION,
-                               "config": self.cfg.to_dict(), **self.meta})
-        return path, meta_path
+        return save_model_files(self.module, path, {
+            "format": FORMAT, "version": VERSION, "config": self.cfg.to_dict(), **self.meta},
+            overwrite)
 
 
 def shipped_head_path() -> Path:
@@ -319,33 +304,18 @@ _LOADED: dict[tuple, ContextHead] = {}
 
 
 def load_context_head(path: str | Path | None = None) -> ContextHead:
-    """Read weights written by :meth:`ContextHead.save` (``torch.load(weights_only=True)``);
+    """Read weights written by :meth:`ContextHead.save`
+    (:func:`~clr3d_core.model_files.read_model_files`, ``torch.load(weights_only=True)``);
     None: :func:`shipped_head_path`. InputError naming the file when missing or wrong."""
-    import torch
+    from ..model_files import load_state, read_model_files
 
     path = Path(path) if path is not None else shipped_head_path()
-    meta_path = path.with_suffix(".json")
-    if not path.is_file():
-        raise InputError("context-head weights not found; train them with 'clr3d train "
-                         "context-head DATASET' or pass another path", path)
-    if not meta_path.is_file():
-        raise InputError("the context head's config file is missing beside its weights",
-                         meta_path)
-    try:
-        meta = json.loads(meta_path.read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"unreadable context-head config ({exc})", meta_path) from exc
-    if meta.get("format") != FORMAT or meta.get("version") != VERSION:
-        raise InputError(f"not a version-{VERSION} context-head config", meta_path)
+    meta, state = read_model_files(path, FORMAT, VERSION, "train them with 'clr3d train "
+                                   "context-head DATASET' or pass another path")
     head = ContextHead(ContextHeadConfig.from_dict(meta.get("config", {})),
                        {k: v for k, v in meta.items() if k not in ("format", "version",
                                                                    "config")})
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-        head.module.load_state_dict(state)
-    except Exception as exc:  # noqa: BLE001 - any unreadable file is the user's to fix
-        raise InputError(f"unreadable context-head weights or not matching their config "
-                         f"({exc})", path) from exc
+    load_state(head.module, state, path)
     head.module.eval()
     head.path = path
     return head

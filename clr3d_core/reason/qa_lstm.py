@@ -29,9 +29,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..jobs import CancelToken, Progress, check, report
+from ..model_files import load_state, read_model_files, save_model_files
 from ..options import option
-from .seq2seq_model import (BestWeights, load_state, optimiser_step, read_model_files,
-                            save_model_files)
+from .seq2seq_model import BestWeights, optimiser_step
 from .seq2seq_tokens import Vocabulary, question_tokens
 
 log = logging.getLogger(__name__)

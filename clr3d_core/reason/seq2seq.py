@@ -22,10 +22,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..model_files import load_state, read_model_files, save_model_files
 from .phrases import ParseError
 from .program import Program, ProgramError
-from .seq2seq_model import (Seq2SeqConfig, build_seq2seq, greedy_decode, load_state,
-                            read_model_files, save_model_files)
+from .seq2seq_model import Seq2SeqConfig, build_seq2seq, greedy_decode
 from .seq2seq_tokens import STRUCTURAL_TOKENS, Vocabulary, question_tokens, tokens_to_program
 
 log = logging.getLogger(__name__)

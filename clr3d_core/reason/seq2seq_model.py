@@ -21,21 +21,18 @@ tokens that can continue a well-formed program are allowed (an operator where a 
 closed argument, a ``)`` once the operator has a valid number of inputs). Types are checked
 afterwards by :meth:`Program.validate`.
 
-Weights files: a ``.pt`` state dict (``torch.load(weights_only=True)``) and a ``.json`` beside
-it with ``format``, ``version``, the config and the vocabularies (:func:`save_model_files`,
-:func:`read_model_files`).
+Weights files: a ``.pt`` state dict and a ``.json`` beside it with ``format``, ``version``, the
+config and the vocabularies (:mod:`clr3d_core.model_files`).
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from dataclasses import asdict, dataclass, fields
-from pathlib import Path
 from typing import Any
 
-from ..errors import InputError, OutputExistsError
+from ..errors import InputError
 from ..options import option
 from .operators import OPERATORS
 from .seq2seq_tokens import ARG_WORDS, BOS, EOS, STRUCTURAL_TOKENS
@@ -341,71 +338,3 @@ def optimiser_step(net, opt, loss, max_grad_norm: float = 1.0) -> float:
     return float(loss.item())
 
 
-def save_model_files(net, path: str | Path, meta: dict[str, Any], overwrite: bool = False
-                     ) -> tuple[Path, Path]:
-    """Write ``path`` (.pt state dict) and the ``.json`` beside it (``meta``), atomically.
-
-    Raises :class:`OutputExistsError` if either exists and ``overwrite`` is false.
-    """
-    import io
-
-    import torch
-
-    from .. import storage
-
-    path = Path(path)
-    if path.suffix != ".pt":
-        raise InputError("weights must be saved to a .pt file", path)
-    meta_path = path.with_suffix(".json")
-    for p in (path, meta_path):
-        if p.exists() and not overwrite:
-            raise OutputExistsError("already exists (use --force to replace it)", p)
-    buf = io.BytesIO()
-    torch.save({k: v.detach().cpu() for k, v in net.state_dict().items()}, buf)
-    storage.write_bytes(path, buf.getvalue())
-    storage.write_text(meta_path, json.dumps(meta, indent=1) + "\n")
-    return path, meta_path
-
-
-def read_model_files(path: str | Path, fmt: str, version: int) -> tuple[dict, dict]:
-    """Read a ``.pt`` state dict and its ``.json``; check the format and version.
-
-    Returns ``(meta, state_dict)``. Raises :class:`InputError` naming the file for a missing
-    file, a file that is not a weights file of this kind, or another format or version.
-    """
-    import torch
-
-    path = Path(path)
-    meta_path = path.with_suffix(".json")
-    for p in (path, meta_path):
-        if not p.is_file():
-            raise InputError(f"not found (the {fmt} weights need the .pt and the .json beside "
-                             f"it)", p)
-    try:
-        meta = json.loads(meta_path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"not readable JSON ({exc})", meta_path) from None
-    if not isinstance(meta, dict) or meta.get("format") != fmt:
-        got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
-        raise InputError(f"not a {fmt} file (format {got!r})", meta_path)
-    if meta.get("version") != version:
-        raise InputError(f"{fmt} version {meta.get('version')!r} is not supported (this CLR3D "
-                         f"reads version {version})", meta_path)
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many kinds for a corrupt or foreign file
-        raise InputError(f"not a readable weights file ({type(exc).__name__}: {exc})",
-                         path) from None
-    if not isinstance(state, dict) or not all(isinstance(k, str) for k in state):
-        raise InputError("does not hold a state dict", path)
-    return meta, state
-
-
-def load_state(net, state: dict, path: str | Path) -> None:
-    """``net.load_state_dict(state)``; a mismatch becomes an :class:`InputError` on ``path``."""
-    try:
-        net.load_state_dict(state, strict=True)
-    except (RuntimeError, KeyError) as exc:
-        first = str(exc).strip().splitlines()[0:3]
-        raise InputError("weights do not match the network described by the .json beside "
-                         "them (" + " ".join(first) + ")", path) from None
