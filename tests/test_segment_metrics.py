@@ -81,6 +81,7 @@ def test_objects_the_capture_did_not_see_are_not_counted():
     seg = Segmentation("default", (Instance(1, "chair", np.arange(5), (0.0, 0.0, 0.0),
                                             (0.5, 0.5, 0.9)),), ())
     assert score_scene(seg, gt, 0.04)["counts"]["chair"] == [1, 1]
+    assert score_scene(seg, gt, 0.04, seen_only=False)["counts"]["chair"] == [2, 1]  # mesh
     unrecorded = GroundTruth("s", "single-room", rooms=(), objects=(
         chair(1, 0.0, None), chair(2, 3.0, None)), structures=())
     assert score_scene(seg, unrecorded, 0.04)["counts"]["chair"] == [2, 1]

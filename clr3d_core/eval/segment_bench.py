@@ -13,8 +13,9 @@ Figures (JSON keys):
 
 * ``count_acc``: exact-count accuracy over (scene, category) pairs, the categories being the
   object labels in the scene's ground truth or predictions; ``count_acc_per_category`` too.
-  The ground truth is the objects the capture saw
-  (:func:`~clr3d_core.reason.sceneview.captured`, as for the questions).
+  With ``--labels field`` the ground truth is the objects the capture saw
+  (:func:`~clr3d_core.reason.sceneview.captured`, as for the questions); the mesh source
+  voxelises every object, seen or not, so it is scored against all of them.
 * ``count_acc_touching``: the same over the pairs where two ground-truth instances of the
   category touch (boxes within one voxel of each other).
 * ``ap50``: mean over categories of instance AP at 3D box IoU 0.5; ``ap50_touching`` over the
@@ -122,13 +123,14 @@ def learn_prior(train_scenes: list[Path], n: int, voxel: float):
                                     extents=dict(sides))
 
 
-def score_scene(seg, gt, voxel: float) -> dict[str, Any]:
-    """One scene's figures: counts per category, detections, rooms (see the module docstring)."""
+def score_scene(seg, gt, voxel: float, seen_only: bool = True) -> dict[str, Any]:
+    """One scene's figures: counts per category, detections, rooms (see the module docstring).
+    ``seen_only``: score against the objects the capture saw (False: every object)."""
     from ..reason.sceneview import captured
     from .segment_metrics import box_iou, boxes_touch, match_detections, room_ious
 
     half = voxel / 2.0
-    objects = [o for o in gt.objects if captured(o)]
+    objects = [o for o in gt.objects if captured(o) or not seen_only]
     cats = sorted({o.label for o in objects} | {i.label for i in seg.instances})
     counts, touching, dets = {}, [], {}
     matched_gt: dict[int, int] = {}
@@ -254,7 +256,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         voxel_seconds += time.perf_counter() - tv
         for m in methods:
             seg = segment(ls.voxels, SegmentConfig.for_source(ls.source, method=m), prior)
-            records[m].append(score_scene(seg, scene.ground_truth, ls.voxels.voxel_size))
+            records[m].append(score_scene(seg, scene.ground_truth, ls.voxels.voxel_size,
+                                          seen_only=ls.source != "mesh"))
         log.info("scene %d/%d %s done", k + 1, len(scenes), path.name)
     result: dict[str, Any] = {"dataset": str(root), "split": args.split, "scenes": len(scenes),
                               "labels": args.labels,
