@@ -43,9 +43,7 @@ def test_chunk_size_does_not_change_the_fused_features(scene):
     np.testing.assert_array_equal(big.rows, small.rows)
     np.testing.assert_allclose(big.features, small.features, atol=1e-5)
     np.testing.assert_allclose(big.weight, small.weight, rtol=1e-5)
-    # weight 0 only on nodes filled from their nearest neighbour (no sample in the surface band)
-    assert big.features.dtype == np.float32 and (big.weight >= 0).all()
-    assert (big.weight > 0).mean() > 0.5
+    assert big.features.dtype == np.float32 and (big.weight > 0).all()
 
 
 def test_each_map_is_read_once_and_a_bad_later_map_is_named(scene):

@@ -110,13 +110,13 @@ def test_fill_none_leaves_out_nodes_without_alignment_weight(scene, grids):
     assert filled.sum() == len(grids["surface"].rows) - len(grid.rows)
 
 
-def test_the_default_is_the_one_voxel_band(scene, grids):
+def test_the_default_is_every_samples_rendering_weight(scene, grids):
     data, onehot, _, field = scene
-    assert FusionConfig() == BAND
-    assert FusionConfig().key() == {"deposit": "samples", "surface_band": 1.0, "fill": "nearest"}
-    assert FusionConfig(surface_band=0.0).key() != FusionConfig().key()
+    assert FusionConfig() == SAMPLES
+    assert FusionConfig().key() == {"deposit": "samples", "surface_band": 0.0, "fill": "nearest"}
+    assert BAND.key() != FusionConfig().key()
     grid = fuse_features(field, data.subset(range(4)), onehot[:4], CFG)
-    same = fuse_features(field, data.subset(range(4)), onehot[:4], CFG, fusion=BAND)
+    same = fuse_features(field, data.subset(range(4)), onehot[:4], CFG, fusion=SAMPLES)
     np.testing.assert_array_equal(grid.rows, same.rows)
     np.testing.assert_array_equal(grid.features, same.features)
 

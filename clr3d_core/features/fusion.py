@@ -13,9 +13,9 @@ the node::
 then optionally lowers the paper's L1 loss by gradient steps from that start.
 
 :class:`FusionConfig` chooses the weights ``w'`` of that mean (always a weighted L2 minimiser):
-the rendering weights of the samples within a band of one voxel around each ray's surface depth
-(the default; ``surface_band``), all of them (``surface_band=0``), or each ray's whole weight in
-the one node that holds its surface point (``deposit="surface"``). The rendering weights of a
+the rendering weights of all samples (the default), of the samples within a band around each
+ray's surface depth (``surface_band``, in voxels), or each ray's whole weight in the one node
+that holds its surface point (``deposit="surface"``). The rendering weights of a
 fast field spread a pixel over ~3 nodes along its ray, centred a little in front of the surface;
 a node that holds the edge of a small object (a cup on a table, a clock on a wall) then takes in
 the pixels of the larger surface behind or beside it; the band keeps each pixel on the surface it
@@ -23,7 +23,11 @@ sees. Nodes that a ray reaches but whose ``w'`` are all 0 copy the nearest weigh
 (``fill``), so every choice stores the nodes the rendering weights reach (the surface deposit
 adds the few nodes that hold a surface point with too little rendering weight). Measured on 3
 held-out generated rooms (``clr3d bench ground``, 3D mIoU, all samples -> one-voxel band ->
-surface deposit): semantic 0.880 -> 0.899 -> 0.918, lseg 0.620 -> 0.637 -> 0.606.
+surface deposit): semantic 0.880 -> 0.899 -> 0.918, lseg 0.620 -> 0.637 -> 0.606. The band is
+not the default because instance counts with semantic labels fell with it on multi-room scenes
+and houses (``clr3d bench segment --features semantic``, test splits: generated houses at 96x72
+px 0.82 -> 0.56, at 160 px 0.79 -> 0.68; multi-room at 256 px 0.89 -> 0.81) while single rooms
+gained (0.91 -> 0.97 at 96x72); see the session notes of issue 4.
 
 Features are stored only on occupied nodes (``field.occupancy``) that some ray reached: a
 :class:`FeatureGrid` holds their flat-table rows (grid conventions of
@@ -113,12 +117,12 @@ class FusionConfig:
                                      "by surface_band); surface: the ray's whole weight "
                                      "W_r = sum_i w_i goes to the one node that holds its "
                                      "surface point o + t_s d")
-    surface_band: float = option(1.0, "with deposit 'samples': keep w' = w_i only for samples "
+    surface_band: float = option(0.0, "with deposit 'samples': keep w' = w_i only for samples "
                                       "within this many voxels of the ray's surface depth "
                                       "(w' = 0 beyond), so a pixel's feature goes to the "
                                       "surface it sees and not to the voxels its ray crosses "
-                                      "in front of or behind it; 0: no limit (w' = w_i, the "
-                                      "fusion before this option)")
+                                      "in front of or behind it; 0 (the default): no limit, "
+                                      "w' = w_i")
     fill: str = option("nearest", "nodes that some rendering weight reaches but whose w' are "
                                   "all 0 (possible with surface_band or deposit 'surface') "
                                   "have no loss, so any feature minimises it: 'nearest' gives "
