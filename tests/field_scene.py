@@ -141,3 +141,21 @@ class one_torch_thread:
         import torch
 
         torch.set_num_threads(self._old)
+
+
+def fusion_config():
+    """The field settings of the fusion tests: depth-guided initialisation only (fusion needs
+    a density, not a polished one), 6 cm voxels."""
+    from clr3d_core.field import FieldConfig
+
+    return FieldConfig(voxel_size=0.06, iterations=0, checkpoint_every=1000)
+
+
+def fused_room(size=48):
+    """What the fusion tests fuse into: the box room's FrameData, one-hot labels
+    (N, H, W, N_LABELS) float32, the room and its field (:func:`fusion_config`, every frame)."""
+    from clr3d_core.field import fit, split_frames
+
+    data, labels, room = make_frames(size=size)
+    field = fit(data, fusion_config(), split_frames(data, 0), evaluate=False).field
+    return data, np.eye(N_LABELS, dtype=np.float32)[labels], room, field

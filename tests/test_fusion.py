@@ -6,11 +6,9 @@ import torch
 
 from clr3d_core.errors import InputError, SceneError
 from clr3d_core.features import fuse_features, load_feature_grid, refine_l1, save_feature_grid
-from clr3d_core.field import FieldConfig, fit, split_frames
-from field_scene import N_LABELS, make_frames, one_torch_thread
+from field_scene import N_LABELS, fused_room, fusion_config, one_torch_thread
 
-# depth-guided initialisation only: fusion needs a density, not a polished one
-CFG = FieldConfig(voxel_size=0.06, iterations=0, checkpoint_every=1000)
+CFG = fusion_config()
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -21,10 +19,7 @@ def _threads():
 
 @pytest.fixture(scope="module")
 def scene():
-    data, labels, room = make_frames(size=48)
-    res = fit(data, CFG, split_frames(data, 0), evaluate=False)
-    onehot = np.eye(N_LABELS, dtype=np.float32)[labels]
-    return data, onehot, room, res.field
+    return fused_room()
 
 
 def _agreement(grid, room):

@@ -7,11 +7,10 @@ import torch
 from clr3d_core.errors import InputError
 from clr3d_core.features import fuse_features
 from clr3d_core.features.fusion import FusionConfig, _frame_samples
-from clr3d_core.field import FieldConfig, fit, split_frames
 from clr3d_core.field.density_volume import DensityVolume
-from field_scene import N_LABELS, make_frames, one_torch_thread
+from field_scene import fused_room, fusion_config, one_torch_thread
 
-CFG = FieldConfig(voxel_size=0.06, iterations=0, checkpoint_every=1000)
+CFG = fusion_config()
 SURFACE = FusionConfig(deposit="surface")
 BAND = FusionConfig(surface_band=1.0)
 SAMPLES = FusionConfig(surface_band=0.0)  # every sample's rendering weight
@@ -25,10 +24,7 @@ def _threads():
 
 @pytest.fixture(scope="module")
 def scene():
-    data, labels, room = make_frames(size=48)
-    field = fit(data, CFG, split_frames(data, 0), evaluate=False).field
-    onehot = np.eye(N_LABELS, dtype=np.float32)[labels]
-    return data, onehot, room, field
+    return fused_room()
 
 
 @pytest.fixture(scope="module")
