@@ -212,6 +212,20 @@ def dataset_scene_dirs(dataset: str | Path, splits: Sequence[str]) -> list[Path]
     return out
 
 
+def refuse_held_out(datasets: Sequence[str | Path], held_out: Sequence[str | Path],
+                    held_split: str, where: str, remedy: str) -> None:
+    """Raise InputError naming the dataset of ``datasets`` that holds a scene of ``held_split``
+    of a ``held_out`` dataset (training on a held-out scene would void its scores); ``where``
+    names the held-out datasets and ``remedy`` what to do, in the message."""
+    held = {p.name for ds in held_out if held_split in read_splits(ds)
+            for p in dataset_scene_dirs(ds, (held_split,))}
+    for ds in datasets:
+        clash = sorted(held & {p.name for p in dataset_scene_dirs(ds, tuple(read_splits(ds)))})
+        if clash:
+            raise InputError(f"scenes {', '.join(clash[:5])} are held out ({held_split!r} split "
+                             f"of {where}); {remedy}", Path(ds))
+
+
 def _merge_questions(out: Path, scene_ids: list[str], splits: dict[str, list[str]],
                      seed: int) -> int:
     """Write the dataset's questions.json and questions_unseen.json; returns the count."""

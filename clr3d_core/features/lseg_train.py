@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import InputError
 from ..options import option
 from ..jobs import CancelToken, Progress, check, report
-from ..datagen.dataset import dataset_scene_dirs, read_splits
+from ..datagen.dataset import read_splits, refuse_held_out
 from .labelled_frames import IGNORE, LabelledFrame, dataset_frames, vocabulary_of
 from .lseg import PixelEncoder, PixelEncoderConfig, load_pixel_encoder
 from .segmentation_scores import SegmentationScores, score_and_pool, score_frames
@@ -113,17 +113,11 @@ def extra_frames(extra: Sequence[str | Path], datasets: Sequence[str | Path],
     Raises InputError naming the extra dataset when one of its scene ids is a scene of
     ``held_split`` of ``datasets`` (training on a held-out scene would void its scores).
     """
-    held: set[str] = set()
     if held_split:
-        held = {p.name for ds in datasets if held_split in all_splits(ds)
-                for p in dataset_scene_dirs(ds, (held_split,))}
+        refuse_held_out(extra, datasets, held_split, "a main dataset",
+                        "use another seed for the extra dataset")
     out: list[LabelledFrame] = []
     for ds in extra:
-        scenes = dataset_scene_dirs(ds, all_splits(ds))
-        clash = sorted(held & {p.name for p in scenes})
-        if clash:
-            raise InputError(f"scenes {', '.join(clash[:5])} are held out ({held_split!r} split "
-                             "of a main dataset); use another seed for the extra dataset", ds)
         out += dataset_frames([ds], all_splits(ds))
     return out
 

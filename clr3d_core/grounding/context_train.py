@@ -108,21 +108,14 @@ def training_scene_dirs(datasets: Sequence[str | Path], held_out: Sequence[str |
     Raises InputError naming the dataset when one of its scenes is a scene of ``held_split`` of a
     ``held_out`` dataset (training on a held-out scene would void its scores).
     """
-    from ..features.labelled_frames import dataset_scene_dirs
+    from ..datagen.dataset import dataset_scene_dirs, refuse_held_out
     from ..features.lseg_train import all_splits
 
-    held: set[str] = set()
-    for ds in held_out:
-        if held_split in all_splits(ds):
-            held |= {p.name for p in dataset_scene_dirs(ds, (held_split,))}
+    refuse_held_out(datasets, held_out, held_split, "a --held-out dataset",
+                    "train on other scenes")
     out: list[Path] = []
     for ds in datasets:
-        scenes = dataset_scene_dirs(ds, all_splits(ds))
-        clash = sorted(held & {p.name for p in scenes})
-        if clash:
-            raise InputError(f"scenes {', '.join(clash[:5])} are held out ({held_split!r} split "
-                             "of a --held-out dataset); train on other scenes", Path(ds))
-        out += scenes
+        out += dataset_scene_dirs(ds, all_splits(ds))
     if not out:
         raise InputError("no training scenes in the given datasets", Path(datasets[0]))
     return out
