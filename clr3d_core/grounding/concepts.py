@@ -223,6 +223,12 @@ class Grounder:
         lab[~self._nonzero] = -1
         return self._per_voxel(lab)
 
+    def label_confidence(self) -> np.ndarray:
+        """(M,) float32 softmax probability of each voxel's :meth:`label_voxels` label over the
+        vocabulary, in [1/K, 1] (0 where the feature is zero)."""
+        conf = np.where(self._nonzero, 1.0 / self._exp_total, 0.0).astype(np.float32)
+        return self._per_voxel(conf)
+
 
 def distinct_rows(features: np.ndarray, min_share: float = 0.5
                   ) -> tuple[np.ndarray, np.ndarray | None]:

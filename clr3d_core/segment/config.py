@@ -84,6 +84,16 @@ class SegmentConfig:
             "parts that each fit one instance, not into round(area / median) parts: their "
             "footprint is mostly its boundary ring, so areas of touching instances do not add up")
     max_split: int = option(12, "default method: most instances one cluster is split into")
+    min_confidence: float = option(
+        0.4, "default method, voxels with a label confidence only (the lseg source): instances "
+             "whose nodes' mean probability of their own label is below this are dropped as not "
+             "there (see clr3d_core.segment.confidence: how 0.4 was chosen and what it does); "
+             "0 turns the rule off; labels from semantic masks or a mesh have no confidence and "
+             "are never dropped")
+    keep_most_confident: bool = option(
+        True, "with min_confidence: the most confident instance of each label is kept whatever "
+              "its confidence, so only its less sure duplicates are dropped (a roughly placed "
+              "only table still answers where the table is)")
     skip_labels: tuple[str, ...] = option(STRUCTURE_LABELS, "labels not segmented into object "
                                                             "instances (the building's structure)")
     wall_labels: tuple[str, ...] = option(
@@ -123,6 +133,8 @@ class SegmentConfig:
             raise InputError("merge_gap, hidden_gap and part_fraction must not be negative")
         if not 0 < self.hidden_share <= 1:
             raise InputError(f"hidden_share must be in (0, 1], got {self.hidden_share}")
+        if not 0 <= self.min_confidence < 1:
+            raise InputError(f"min_confidence must be in [0, 1), got {self.min_confidence}")
         if self.min_voxels < 1 or self.max_split < 1:
             raise InputError("min_voxels and max_split must be at least 1")
         if self.door_width <= 0 or self.min_room_area < 0:

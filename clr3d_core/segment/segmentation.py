@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ..jobs import CancelToken
 from .config import SegmentConfig
+from .confidence import drop_unsure
 from .instances import segment_instances
 from .prior import SizePrior
 from .rooms import assign_rooms, floor_plan, rooms_from_plan
@@ -19,6 +20,9 @@ def segment(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
     voxels : labelled voxel nodes (world frame, one lattice; see :class:`VoxelLabels`).
     cfg : the :class:`SegmentConfig` (method, DBSCAN parameters, noise rule, room partition).
     prior : per-category footprint sizes for the default method (built-in typical sizes if None).
+        Where the voxels carry a label confidence, the default method then drops instances
+        below ``cfg.min_confidence`` but the most confident one of each label
+        (:func:`~clr3d_core.segment.confidence.drop_unsure`).
 
     Returns
     -------
@@ -27,6 +31,8 @@ def segment(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
     """
     cfg = SegmentConfig() if cfg is None else cfg
     instances, dropped = segment_instances(voxels, cfg, prior, cancel=cancel)
+    instances, unsure = drop_unsure(voxels, instances, cfg)
+    dropped += unsure
     plan = floor_plan(voxels, cfg)
     if plan is None:
         return Segmentation(cfg.method, tuple(instances), (), None, dropped)

@@ -9,9 +9,10 @@
   rendering-weighted mean scores), each node taking its argmax label — or from the ``lseg``
   pixel encoder: grounding's voxel features (fused, pooled over superpoints and refined by the
   3D context head, :mod:`clr3d_core.grounding.context_head`), each node labelled by the argmax
-  against the text embeddings of the label names. A node's
-  density is the one-voxel alpha ``1 - exp(-sigma)`` in [0, 1], so the paper's threshold 0.5
-  applies.
+  against the text embeddings of the label names, with its confidence (the softmax
+  probability of that label, ``Grounder.label_confidence``) in ``VoxelLabels.confidence``:
+  what :mod:`.confidence` judges instances by. A node's density is the one-voxel alpha
+  ``1 - exp(-sigma)`` in [0, 1], so the paper's threshold 0.5 applies.
   The semantic masks are labelled with the scene's own label names; ``lseg`` reads no ground
   truth and labels with :func:`~clr3d_core.grounding.concepts.default_vocabulary`.
 * ``mesh`` — a diagnostic that measures the segmentation algorithms alone: the ground-truth
@@ -215,23 +216,26 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
             notes.append(f"pooled the fused labels over {sp.count} superpoints")
         lab = scores[:, :len(names)].argmax(1).astype(np.int64)
         lab[scores.argmax(1) == len(names)] = -1
+        conf = None
     else:
-        grid, names, lab, more = _lseg_labels(scene, max(stride, 2), sp_cfg, ctx_head,
-                                              progress, cancel)
+        grid, names, lab, conf, more = _lseg_labels(scene, max(stride, 2), sp_cfg, ctx_head,
+                                                    progress, cancel)
         notes += more
     sigma = field.node_sigma().reshape(-1).cpu().numpy()[grid.rows]
     density = (1.0 - np.exp(-sigma)).astype(np.float32)
-    vox = VoxelLabels(grid.points(), grid.geometry.voxel_size, lab, names, density)
+    vox = VoxelLabels(grid.points(), grid.geometry.voxel_size, lab, names, density,
+                      confidence=conf)
     _write_cache(cache, ckpt, stride, features, sp_cfg, vox, hkey)
     return LabelledScene(vox, "field", None, tuple(notes))
 
 
 def _lseg_labels(scene, stride: int, sp_cfg, ctx_head, progress, cancel):
     """The ``lseg`` labels: grounding's grid (:func:`~clr3d_core.grounding.scene_features.
-    scene_features`, pooled and refined by ``ctx_head``) and each voxel's argmax against the
-    default vocabulary. Returns (grid, names, (M,) int64 labels, notes)."""
+    scene_features`, pooled and refined by ``ctx_head``), each voxel's argmax against the
+    default vocabulary and its confidence (``Grounder.label_confidence``). Returns (grid, names,
+    (M,) int64 labels, (M,) float32 confidences, notes)."""
     from ..features.lseg import LsegExtractor
-    from ..grounding.concepts import default_vocabulary
+    from ..grounding.concepts import Grounder, default_vocabulary
     from ..grounding.scene_features import scene_features
 
     ext = LsegExtractor(stride=stride)
@@ -239,13 +243,9 @@ def _lseg_labels(scene, stride: int, sp_cfg, ctx_head, progress, cancel):
     sf = scene_features(scene, ext, "lseg", stride, progress=progress, cancel=cancel,
                         superpoints=sp_cfg,
                         head=ctx_head.path if ctx_head is not None else "none")
-    text = np.asarray(ext.text_embeddings(names), np.float32)
-    feats = sf.grid.features
-    lab = np.full(len(feats), -1, np.int64)
-    for s in range(0, len(feats), 65536):
-        f = feats[s:s + 65536]
-        lab[s:s + 65536] = np.where(np.abs(f).sum(1) > 0, (f @ text.T).argmax(1), -1)
-    return sf.grid, names, lab, list(sf.notes[1:])
+    grounder = Grounder(sf.grid.features, ext.text_embeddings, names)
+    return (sf.grid, names, grounder.label_voxels(), grounder.label_confidence(),
+            list(sf.notes[1:]))
 
 
 def _cache_key(ckpt, stride: int, features: str, sp_cfg, head: dict | None = None) -> dict:
@@ -255,7 +255,7 @@ def _cache_key(ckpt, stride: int, features: str, sp_cfg, head: dict | None = Non
 
     return {**checkpoint_key(ckpt), **extractor_key(features), "stride": int(stride),
             "superpoints": sp_cfg.key(), **(head or {}), "fusion": FusionConfig().key(),
-            "version": 4 if features == "lseg" else 3}
+            "version": 5 if features == "lseg" else 3}
 
 
 def _write_cache(path, ckpt, stride: int, features: str, sp_cfg, vox: VoxelLabels,
@@ -265,8 +265,9 @@ def _write_cache(path, ckpt, stride: int, features: str, sp_cfg, vox: VoxelLabel
 
     meta = {"key": _cache_key(ckpt, stride, features, sp_cfg, head),
             "label_names": list(vox.label_names), "voxel_size": vox.voxel_size}
+    extra = {} if vox.confidence is None else {"confidence": vox.confidence}
     write_npz(path, meta=json_array(meta), points=vox.points,
-              labels=vox.labels, density=vox.density)
+              labels=vox.labels, density=vox.density, **extra)
 
 
 def _read_cache(path, ckpt, stride: int, features: str, sp_cfg,
@@ -281,9 +282,10 @@ def _read_cache(path, ckpt, stride: int, features: str, sp_cfg,
             meta = array_json(z["meta"])
             if meta.get("key") != _cache_key(ckpt, stride, features, sp_cfg, head):
                 return None
+            conf = z["confidence"] if "confidence" in z.files else None
             return VoxelLabels(z["points"], float(meta["voxel_size"]),
                                z["labels"].astype(np.int64), tuple(meta["label_names"]),
-                               z["density"])
+                               z["density"], confidence=conf)
     except (OSError, ValueError, KeyError, InputError) as exc:
         log.warning("ignoring an unreadable label cache %s (%s)", path, exc)
         return None

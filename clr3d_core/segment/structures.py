@@ -27,6 +27,9 @@ class VoxelLabels:
     label_names : the concept names, e.g. ("chair", "table", "wall", "floor").
     density : (M,) float32 volume density (post-activation) per node, or None (all kept).
     features : (M, D) float32 per-node features, or None.
+    confidence : (M,) float32 per node, the probability in [0, 1] its label source gave its
+        label (a learnt classifier's softmax), or None when labels are certain (masks, a mesh);
+        see :mod:`clr3d_core.segment.confidence`.
     """
 
     points: np.ndarray
@@ -35,6 +38,7 @@ class VoxelLabels:
     label_names: tuple[str, ...]
     density: np.ndarray | None = None
     features: np.ndarray | None = None
+    confidence: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pts = np.asarray(self.points)
@@ -56,6 +60,12 @@ class VoxelLabels:
         if self.features is not None and (np.ndim(self.features) != 2
                                           or len(self.features) != m):
             raise InputError(f"features must be ({m}, D), got {np.shape(self.features)}")
+        if self.confidence is not None:
+            conf = np.asarray(self.confidence)
+            if conf.shape != (m,):
+                raise InputError(f"confidence must be ({m},), got {conf.shape}")
+            if m and not (np.isfinite(conf).all() and conf.min() >= 0 and conf.max() <= 1):
+                raise InputError("confidence must lie in [0, 1]")
 
     @staticmethod
     def from_scores(points: np.ndarray, voxel_size: float, scores: np.ndarray,
