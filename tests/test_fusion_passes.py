@@ -5,6 +5,7 @@ import pytest
 
 from clr3d_core.errors import InputError
 from clr3d_core.features import fuse_features
+from clr3d_core.features.fusion import FusionConfig
 from clr3d_core.field import FieldConfig, fit, split_frames
 from field_scene import N_LABELS, make_frames, one_torch_thread
 
@@ -35,15 +36,19 @@ class CountingMaps:
         return m[:-1] if i == self.bad_frame else m
 
 
-def test_chunk_size_does_not_change_the_fused_features(scene):
+@pytest.mark.parametrize("fusion", [FusionConfig(), FusionConfig(surface_band=0.0)],
+                         ids=["default", "all-samples"])
+def test_chunk_size_does_not_change_the_fused_features(scene, fusion):
     data, onehot, field = scene
     with one_torch_thread():
-        big = fuse_features(field, data, onehot, CFG, chunk=8192)
-        small = fuse_features(field, data, onehot, CFG, chunk=97)
+        big = fuse_features(field, data, onehot, CFG, chunk=8192, fusion=fusion)
+        small = fuse_features(field, data, onehot, CFG, chunk=97, fusion=fusion)
     np.testing.assert_array_equal(big.rows, small.rows)
     np.testing.assert_allclose(big.features, small.features, atol=1e-5)
     np.testing.assert_allclose(big.weight, small.weight, rtol=1e-5)
-    assert big.features.dtype == np.float32 and (big.weight > 0).all()
+    assert big.features.dtype == np.float32
+    if fusion.surface_band == 0:  # every node holds its rendering weight (none is filled)
+        assert (big.weight > 0).all()
 
 
 def test_each_map_is_read_once_and_a_bad_later_map_is_named(scene):

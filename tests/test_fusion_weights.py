@@ -1,4 +1,6 @@
-"""The alignment weights of the fusion (FusionConfig): band and surface deposits."""
+"""The alignment weights of the fusion (FusionConfig): band and surface deposits, and what the
+nodes without alignment weight get (fill: the nearest within a radius, their own rendering-
+weighted mean, or nothing)."""
 
 import numpy as np
 import pytest
@@ -6,14 +8,16 @@ import torch
 
 from clr3d_core.errors import InputError
 from clr3d_core.features import fuse_features
-from clr3d_core.features.fusion import FusionConfig, _frame_samples
+from clr3d_core.features.fusion import FILLS, FusionConfig, _frame_samples
 from clr3d_core.field.density_volume import DensityVolume
 from field_scene import fused_room, fusion_config, one_torch_thread
 
 CFG = fusion_config()
-SURFACE = FusionConfig(deposit="surface")
-BAND = FusionConfig(surface_band=1.0)
+SURFACE = FusionConfig(deposit="surface", fill_radius=0.0)  # the nearest fill without a limit
+BAND = FusionConfig(surface_band=1.0, fill_radius=0.0)
 SAMPLES = FusionConfig(surface_band=0.0)  # every sample's rendering weight
+BAND_RENDERING = FusionConfig(surface_band=1.0, fill="rendering")
+SURFACE_RENDERING = FusionConfig(deposit="surface", fill="rendering")
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -31,7 +35,9 @@ def scene():
 def grids(scene):
     data, onehot, _, field = scene
     return {name: fuse_features(field, data, onehot, CFG, fusion=f)
-            for name, f in (("samples", SAMPLES), ("band", BAND), ("surface", SURFACE))}
+            for name, f in (("samples", SAMPLES), ("band", BAND), ("surface", SURFACE),
+                            ("band_rendering", BAND_RENDERING),
+                            ("surface_rendering", SURFACE_RENDERING))}
 
 
 def _boundary(grid, truth):
@@ -106,13 +112,15 @@ def test_fill_none_leaves_out_nodes_without_alignment_weight(scene, grids):
     assert filled.sum() == len(grids["surface"].rows) - len(grid.rows)
 
 
-def test_the_default_is_every_samples_rendering_weight(scene, grids):
+def test_the_default_is_a_one_voxel_band_with_a_near_fill(scene, grids):
     data, onehot, _, field = scene
-    assert FusionConfig() == SAMPLES
-    assert FusionConfig().key() == {"deposit": "samples", "surface_band": 0.0, "fill": "nearest"}
-    assert BAND.key() != FusionConfig().key()
+    default = FusionConfig(surface_band=1.0, fill="nearest", fill_radius=1.5)
+    assert FusionConfig() == default
+    assert FusionConfig().key() == {"deposit": "samples", "surface_band": 1.0, "fill": "nearest",
+                                    "fill_radius": 1.5}
+    assert BAND.key() != FusionConfig().key() and SAMPLES.key() != FusionConfig().key()
     grid = fuse_features(field, data.subset(range(4)), onehot[:4], CFG)
-    same = fuse_features(field, data.subset(range(4)), onehot[:4], CFG, fusion=SAMPLES)
+    same = fuse_features(field, data.subset(range(4)), onehot[:4], CFG, fusion=default)
     np.testing.assert_array_equal(grid.rows, same.rows)
     np.testing.assert_array_equal(grid.features, same.features)
 
@@ -151,3 +159,88 @@ def test_the_fused_features_minimise_the_weighted_l2_loss(scene, fusion):
     for scale in (0.05, 0.2):
         noise = torch.from_numpy(np.random.default_rng(1).normal(size=best.shape)).float()
         assert loss(best + scale * noise) > base
+
+
+def test_rendering_is_a_fill_choice_and_the_default_fill_is_the_nearest_within_a_radius():
+    assert "rendering" in FILLS
+    assert FusionConfig().fill == "nearest" and FusionConfig().fill_radius == 1.5
+    assert BAND_RENDERING.key() == {"deposit": "samples", "surface_band": 1.0,
+                                    "fill": "rendering", "fill_radius": 1.5}
+    with pytest.raises(InputError, match="fill"):
+        FusionConfig(fill="rendered")
+
+
+def test_band_nodes_keep_the_band_and_the_others_their_rendering_weighted_mean(grids):
+    """Nodes some band weight reaches hold the band's mean; the nodes it misses (weight 0 with
+    the nearest fill) hold exactly what the default weights give them, not a neighbour's."""
+    samples, band, mixed = grids["samples"], grids["band"], grids["band_rendering"]
+    np.testing.assert_array_equal(mixed.rows, samples.rows)
+    missed = band.weight == 0
+    assert 0.02 < missed.mean() < 0.9  # the fixture has both kinds of nodes
+    np.testing.assert_allclose(mixed.features[~missed], band.features[~missed], atol=1e-5)
+    np.testing.assert_allclose(mixed.features[missed], samples.features[missed], atol=1e-5)
+    np.testing.assert_allclose(mixed.weight[~missed], band.weight[~missed], rtol=1e-5)
+    np.testing.assert_allclose(mixed.weight[missed], samples.weight[missed], rtol=1e-4)
+    assert (mixed.weight > 0).all()
+    # the nearest fill copies another node's features into the missed nodes: they differ
+    assert np.abs(band.features[missed] - samples.features[missed]).max() > 0.1
+
+
+def test_surface_deposit_with_rendering_fill(grids):
+    surface, mixed, samples = (grids["surface"], grids["surface_rendering"],
+                               grids["samples"])
+    np.testing.assert_array_equal(mixed.rows, surface.rows)
+    missed = surface.weight == 0
+    assert missed.any()
+    np.testing.assert_allclose(mixed.features[~missed], surface.features[~missed], atol=1e-5)
+    at = np.searchsorted(samples.rows, mixed.rows[missed])
+    np.testing.assert_allclose(mixed.features[missed], samples.features[at], atol=1e-5)
+    np.testing.assert_allclose(mixed.features.sum(1), 1.0, atol=1e-4)
+
+
+def test_the_rendering_weights_come_with_the_pairs(scene):
+    """_frame_samples(rendering=True) adds each pair's rendering weight; the band weight of a
+    pair never exceeds it."""
+    data, _, _, field = scene
+    volume = DensityVolume(field)
+    slot_of = torch.arange(field.geometry.n_nodes)
+    plain = list(_frame_samples(volume, data, 0, (24, 24), slot_of, CFG, None, 4096, 1e-2, BAND))
+    both = list(_frame_samples(volume, data, 0, (24, 24), slot_of, CFG, None, 4096, 1e-2, BAND,
+                               rendering=True))
+    for (r0, s0, w0), (r1, s1, w1, wr) in zip(plain, both):
+        assert torch.equal(r0, r1) and torch.equal(s0, s1) and torch.equal(w0, w1)
+        assert (wr > 0).all() and (w1 <= wr + 1e-6).all()
+        assert (w1 < wr - 1e-6).any() or (w1 == 0).any()
+
+
+def test_fill_radius_is_in_the_key_and_decides_the_fallback():
+    assert FusionConfig().key()["fill_radius"] == 1.5 and BAND.key()["fill_radius"] == 0.0
+    assert FusionConfig().falls_back() and BAND_RENDERING.falls_back()
+    assert FusionConfig(deposit="surface").falls_back()
+    assert not BAND.falls_back()
+    assert not SAMPLES.falls_back()  # every node a ray reaches has its rendering weight
+    with pytest.raises(InputError, match="fill_radius"):
+        FusionConfig(fill_radius=-1.0)
+
+
+def test_fill_radius_copies_near_nodes_and_keeps_far_ones_their_own_mean(scene, grids):
+    """A radius below one voxel falls back everywhere (= fill 'rendering'), a huge one never
+    (= the nearest fill); in between, only the missed nodes farther than the radius from
+    every band-weighted node keep their rendering-weighted mean."""
+    from scipy.spatial import cKDTree
+
+    data, onehot, _, field = scene
+    band, mixed, samples = grids["band"], grids["band_rendering"], grids["samples"]
+    tiny, huge, mid = (fuse_features(field, data, onehot, CFG,
+                                     fusion=FusionConfig(surface_band=1.0, fill_radius=r))
+                       for r in (0.5, 1e6, 1.0))
+    np.testing.assert_allclose(tiny.features, mixed.features, atol=1e-6)
+    np.testing.assert_allclose(huge.features, band.features, atol=1e-6)
+    missed = band.weight == 0
+    ijk = field.geometry.unflat_index(band.rows)
+    dist, _ = cKDTree(ijk[~missed]).query(ijk[missed])
+    far = np.zeros(len(missed), bool)
+    far[np.flatnonzero(missed)[dist > 1.0 + 1e-6]] = True
+    assert far.any() and (missed & ~far).any()
+    np.testing.assert_allclose(mid.features[far], samples.features[far], atol=1e-5)
+    np.testing.assert_allclose(mid.features[~far], band.features[~far], atol=1e-5)

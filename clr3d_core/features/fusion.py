@@ -13,21 +13,42 @@ the node::
 then optionally lowers the paper's L1 loss by gradient steps from that start.
 
 :class:`FusionConfig` chooses the weights ``w'`` of that mean (always a weighted L2 minimiser):
-the rendering weights of all samples (the default), of the samples within a band around each
-ray's surface depth (``surface_band``, in voxels), or each ray's whole weight in the one node
-that holds its surface point (``deposit="surface"``). The rendering weights of a
+the rendering weights of all samples, of the samples within a band around each ray's surface
+depth (``surface_band``, in voxels; one voxel by default), or each ray's whole weight in the one
+node that holds its surface point (``deposit="surface"``). The rendering weights of a
 fast field spread a pixel over ~3 nodes along its ray, centred a little in front of the surface;
 a node that holds the edge of a small object (a cup on a table, a clock on a wall) then takes in
 the pixels of the larger surface behind or beside it; the band keeps each pixel on the surface it
 sees. Nodes that a ray reaches but whose ``w'`` are all 0 copy the nearest weighted node
-(``fill``), so every choice stores the nodes the rendering weights reach (the surface deposit
-adds the few nodes that hold a surface point with too little rendering weight). Measured on 3
+(``fill``; up to ``fill_radius`` voxels away when set, farther ones keep their rendering-weighted
+mean), so every choice stores the nodes the rendering weights reach (the surface deposit adds the
+few nodes that hold a surface point with too little rendering weight). Measured on 3
 held-out generated rooms (``clr3d bench ground``, 3D mIoU, all samples -> one-voxel band ->
-surface deposit): semantic 0.880 -> 0.899 -> 0.918, lseg 0.620 -> 0.637 -> 0.606. The band is
-not the default because instance counts with semantic labels fell with it on multi-room scenes
-and houses (``clr3d bench segment --features semantic``, test splits: generated houses at 96x72
-px 0.82 -> 0.56, at 160 px 0.79 -> 0.68; multi-room at 256 px 0.89 -> 0.81) while single rooms
-gained (0.91 -> 0.97 at 96x72); see the session notes of issue 4.
+surface deposit): semantic 0.880 -> 0.899 -> 0.918, lseg 0.620 -> 0.637 -> 0.606 (pooled
+features without the context head).
+
+With the nearest fill alone the band cost instance counts on multi-room scenes and houses
+(``clr3d bench segment --features semantic``, test splits: generated houses at 96x72 px 0.82 ->
+0.56), while single rooms gained (0.91 -> 0.97). The cause is the fill: the fields of houses
+have thick surfaces, so a third of their dense nodes (density > 0.5; 62.6k of 185k in
+house-04303, against 1.7k of 84k in a single room) lie 6-14 cm in front of every observed
+surface and get no band weight — half of all floor, ceiling and door nodes, whole patches
+where the band weight lands on nodes the occupancy does not hold. The nearest fill then copies
+labels from a median 5.5 voxels (99th percentile 28) away: a 157-node patch of floor labelled
+bookshelf, floor patches labelled plant and vase, each an extra instance. ``fill_radius``
+limits the copy to nodes next to a band-weighted one (one voxel behind a cup's surface, where
+the nearest fill is what gives the band its grounding gain) and gives the others their own
+rendering-weighted mean, what all samples' weights give them (``fill='rendering'`` does that
+for all of them).
+
+The default, a one-voxel band with the nearest fill limited to 1.5 voxels, against all samples'
+rendering weights (the default until then), on the test splits of generated datasets:
+semantic instance counts (``clr3d bench segment --features semantic``) single rooms 0.909 ->
+0.970 and 0.88 -> 0.92, multi-room 0.926 -> 0.958 and 0.889 -> 0.889, houses 0.931 -> 0.948,
+0.909 -> 0.864 and 0.82 -> 0.80; grounding 3D mIoU (``clr3d bench ground``) semantic 0.880 ->
+0.899, lseg with the context head 0.641 -> 0.651; ``clr3d eval`` row "CLR3D w/ semantic" single
+rooms 87.6 -> 96.1, multi-room 91.6 -> 93.5, house 91.2 -> 92.3, and row "CLR3D" (lseg) 71.9 ->
+67.3, 42.6 -> 43.9 and 44.0 -> 44.0 (211 instead of 216 of 399 questions).
 
 Features are stored only on occupied nodes (``field.occupancy``) that some ray reached: a
 :class:`FeatureGrid` holds their flat-table rows (grid conventions of
@@ -63,7 +84,8 @@ class FeatureGrid:
     rows : (M,) int64 sorted flat-table rows of the nodes that hold a feature.
     features : (M, D) float32 features.
     weight : (M,) float32 total alignment weight ``w'`` that reached each node (the rendering
-        weight with the default :class:`FusionConfig`; 0 for nodes filled from a neighbour).
+        weight with the default :class:`FusionConfig`; 0 for nodes filled from a neighbour;
+        the rendering weight of nodes that fall back to it, :attr:`FusionConfig.fill`).
     """
 
     geometry: GridGeometry
@@ -99,6 +121,7 @@ class FeatureGrid:
 
 
 DEPOSITS = ("samples", "surface")
+FILLS = ("nearest", "rendering", "none")
 
 
 @dataclass(frozen=True)
@@ -117,18 +140,26 @@ class FusionConfig:
                                      "by surface_band); surface: the ray's whole weight "
                                      "W_r = sum_i w_i goes to the one node that holds its "
                                      "surface point o + t_s d")
-    surface_band: float = option(0.0, "with deposit 'samples': keep w' = w_i only for samples "
+    surface_band: float = option(1.0, "with deposit 'samples': keep w' = w_i only for samples "
                                       "within this many voxels of the ray's surface depth "
                                       "(w' = 0 beyond), so a pixel's feature goes to the "
                                       "surface it sees and not to the voxels its ray crosses "
-                                      "in front of or behind it; 0 (the default): no limit, "
-                                      "w' = w_i")
+                                      "in front of or behind it; 0: no limit, w' = w_i")
     fill: str = option("nearest", "nodes that some rendering weight reaches but whose w' are "
                                   "all 0 (possible with surface_band or deposit 'surface') "
                                   "have no loss, so any feature minimises it: 'nearest' gives "
                                   "them the feature of the nearest node with weight (the "
                                   "node's mean surface point, with deposit 'surface'), so the "
-                                  "grid keeps every node a ray reached; 'none' leaves them out")
+                                  "grid keeps every node a ray reached; 'rendering' gives "
+                                  "them the mean with their own rendering weights w_i (what "
+                                  "the default weights give them: no pixel's surface is near "
+                                  "the node, so the band has nothing to choose between); "
+                                  "'none' leaves them out")
+    fill_radius: float = option(1.5, "with fill 'nearest': only nodes within this many voxels "
+                                     "of a node with weight copy it; farther ones keep their "
+                                     "rendering-weighted mean as with fill 'rendering' (a "
+                                     "surface that no pixel's band reaches, a metre from the "
+                                     "nearest one that some band does); 0: no limit")
 
     def __post_init__(self) -> None:
         if self.deposit not in DEPOSITS:
@@ -136,12 +167,23 @@ class FusionConfig:
         if not self.surface_band >= 0:
             raise InputError(f"fusion surface_band must be non-negative (voxels), got "
                              f"{self.surface_band}")
-        if self.fill not in ("nearest", "none"):
-            raise InputError(f"fusion fill must be 'nearest' or 'none', got {self.fill!r}")
+        if self.fill not in FILLS:
+            raise InputError(f"fusion fill must be one of {FILLS}, got {self.fill!r}")
+        if not self.fill_radius >= 0:
+            raise InputError(f"fusion fill_radius must be non-negative (voxels), got "
+                             f"{self.fill_radius}")
 
     def key(self) -> dict:
         """JSON-serialisable identity, for the keys of caches that hold fused features."""
         return config_key(self)
+
+    def falls_back(self) -> bool:
+        """Whether some nodes without alignment weight take their rendering-weighted mean (never
+        with every sample's rendering weight, deposit 'samples' and no band: then every node a
+        ray reaches has alignment weight)."""
+        if self.deposit == "samples" and self.surface_band == 0:
+            return False
+        return self.fill == "rendering" or (self.fill == "nearest" and self.fill_radius > 0)
 
 
 def _band_weights(w, t, dir_norm, surface_t, band_m: float):
@@ -174,7 +216,7 @@ def _resample_depth(depth: np.ndarray, feat_hw) -> np.ndarray:
 
 def _frame_samples(volume, data: FrameData, i: int, feat_hw, slot_of, cfg, guide, chunk: int,
                    min_weight: float = 0.0, fusion: FusionConfig | None = None,
-                   centroids=None):
+                   centroids=None, rendering: bool = False):
     """Yield (ray index (n,), slot (n,), weight (n,)) per chunk of frame ``i``'s feature rays.
 
     volume : the field's :class:`~clr3d_core.field.density_volume.DensityVolume` (CPU).
@@ -187,6 +229,8 @@ def _frame_samples(volume, data: FrameData, i: int, feat_hw, slot_of, cfg, guide
     at most ``min_weight`` (and ``cfg.fast_alpha_threshold``) are dropped. Every node a kept
     sample reaches is yielded, with weight 0 where ``w'`` is 0 (so callers see which nodes the
     rendering weights reach); deposit 'surface' yields those pairs, then one pair per ray.
+    rendering : also yield, as a fourth (n,) array, each pair's rendering weight ``w_i`` (0 for
+        the surface deposit's one pair per ray).
     """
     import torch
 
@@ -226,7 +270,11 @@ def _frame_samples(volume, data: FrameData, i: int, feat_hw, slot_of, cfg, guide
         if len(ray):
             uniq, inv = torch.unique_consecutive(ray * m + slot, return_inverse=True)
             wsum = torch.zeros(len(uniq)).index_add_(0, inv, wk)
-            yield rays[uniq // m], uniq % m, wsum
+            if rendering:
+                rsum = torch.zeros(len(uniq)).index_add_(0, inv, w[sel[ok]])
+                yield rays[uniq // m], uniq % m, wsum, rsum
+            else:
+                yield rays[uniq // m], uniq % m, wsum
         if fusion.deposit == "surface":
             pts = oo + dd * centre[rays][:, None]
             slot = slot_of[volume.nearest_rows(pts)]
@@ -235,7 +283,8 @@ def _frame_samples(volume, data: FrameData, i: int, feat_hw, slot_of, cfg, guide
                 if centroids is not None:
                     centroids.index_add_(0, slot[ok], torch.cat(
                         [pts[ok] * total[ok, None], total[ok, None]], 1))
-                yield rays[ok], slot[ok], total[ok]
+                yield ((rays[ok], slot[ok], total[ok], torch.zeros(len(ok))) if rendering
+                       else (rays[ok], slot[ok], total[ok]))
 
 
 def _slots(field):
@@ -281,7 +330,10 @@ class _SampleWeights:
     is 12 bytes per (pixel, voxel) pair, far less than a D-wide accumulator over all occupied
     voxels, and it tells which voxels any ray reached before any feature is read. ``touched``
     marks the slots that some sample's rendering weight reached (a superset of those with an
-    alignment weight when :attr:`FusionConfig.surface_band` is set).
+    alignment weight when :attr:`FusionConfig.surface_band` is set). When some nodes fall back
+    to their rendering weights (:meth:`FusionConfig.falls_back`) each frame also keeps the
+    pairs' rendering weights (a fourth (n_i,) float32 array, every pair with a rendering weight
+    kept; 16 bytes a pair), and ``rsum`` their totals per slot.
     """
 
     def __init__(self, field, data: FrameData, feat_hw, cfg, guide, min_weight: float,
@@ -300,30 +352,55 @@ class _SampleWeights:
         self.touched = torch.zeros(len(self.rows), dtype=torch.bool)
         self.centroids = (torch.zeros(len(self.rows), 4)
                           if fusion.deposit == "surface" else None)
+        self.fusion, self.geometry = fusion, field.geometry
+        self.rendering = fusion.falls_back()
+        self.aligned = None  # after compact(): (k,) bool, rows with alignment weight
+        self.rsum = torch.zeros(len(self.rows)) if self.rendering else None
         self.frames = []
         for i in range(data.n):
             check(cancel)
             parts = list(_frame_samples(volume, data, i, feat_hw, slot_of, cfg, guide, chunk,
-                                        min_weight, fusion, self.centroids))
+                                        min_weight, fusion, self.centroids, self.rendering))
             if parts:
-                pix, slot, w = (torch.cat(p) for p in zip(*parts))
+                pix, slot, w, *wr = (torch.cat(p) for p in zip(*parts))
             else:
                 pix = slot = torch.zeros(0, dtype=torch.int64)
                 w = torch.zeros(0)
+                wr = [torch.zeros(0)] if self.rendering else []
             self.touched[slot] = True
-            nz = w > 0
+            nz = (w > 0) | (wr[0] > 0) if wr else w > 0
             if not bool(nz.all()):
-                pix, slot, w = pix[nz], slot[nz], w[nz]
+                pix, slot, w, wr = pix[nz], slot[nz], w[nz], [r[nz] for r in wr]
             self.wsum.index_add_(0, slot, w)
-            self.frames.append((pix.int(), slot.int(), w))
+            if wr:
+                self.rsum.index_add_(0, slot, wr[0])
+            self.frames.append((pix.int(), slot.int(), w, *wr))
             report(progress, i + 1, total_steps, "fusion weights")
 
     def compact(self):
         """Renumber slots to the voxels with an alignment weight; returns their (k,) node rows,
-        the (k,) total weights and the (u,) node rows that only the rendering weights reached."""
+        the (k,) total weights and the (u,) node rows that only the rendering weights reached.
+
+        When nodes fall back (:meth:`FusionConfig.falls_back`), the voxels that only the
+        rendering weights reached (with ``fill_radius``: those of them farther than it from
+        every voxel with alignment weight) keep their pairs with the rendering weights instead,
+        and are returned among the rows with their rendering-weight totals; every frame's pairs
+        become (pix, slot, weight), and ``aligned`` marks the rows with alignment weight.
+        """
         import torch
 
         reached = self.wsum > 0
+        if self.rendering:
+            fallback = self.touched & ~reached
+            if self.fusion.fill == "nearest":
+                fallback &= torch.from_numpy(_far_from(
+                    self.geometry, self.rows.numpy(), reached.numpy(), fallback.numpy(),
+                    self.fusion.fill_radius))
+            self.frames = [_rendering_fallback(f, reached, fallback) for f in self.frames]
+            self.wsum = torch.where(reached, self.wsum, torch.where(fallback, self.rsum, 0.0))
+            aligned = reached
+            reached = self.wsum > 0
+            self.aligned = aligned[reached].numpy()
         new = torch.cumsum(reached.int(), 0, dtype=torch.int32) - 1
         self.frames = [(pix, new[slot.long()], w) for pix, slot, w in self.frames]
         if self.centroids is not None:
@@ -332,23 +409,55 @@ class _SampleWeights:
         return self.rows[reached], self.wsum[reached], self.rows[self.touched & ~reached]
 
 
+def _rendering_fallback(frame, reached, fallback):
+    """One frame's (pix, slot, w', w) pairs as (pix, slot, weight): ``w'`` where the slot has
+    some alignment weight (``reached`` (n_slots,) bool), the rendering weight ``w`` where it is
+    in ``fallback`` (n_slots,) bool, else 0; pairs left with weight 0 are dropped."""
+    pix, slot, w, wr = frame
+    s = slot.long()
+    w = w.where(reached[s], wr.where(fallback[s], 0.0))
+    nz = w > 0
+    return pix[nz], slot[nz], w[nz]
+
+
+def _far_from(geometry: GridGeometry, rows: np.ndarray, reached: np.ndarray,
+              candidates: np.ndarray, radius: float) -> np.ndarray:
+    """(n,) bool: the ``candidates`` (n,) bool among node rows ``rows`` (n,) farther than
+    ``radius`` voxels from every ``reached`` (n,) bool node (all of them when none is)."""
+    from scipy.spatial import cKDTree
+
+    out = np.zeros(len(rows), bool)
+    if not candidates.any():
+        return out
+    if not reached.any():
+        return candidates.copy()
+    ijk = geometry.unflat_index(rows)
+    dist, _ = cKDTree(ijk[reached]).query(ijk[candidates], k=1,
+                                          distance_upper_bound=radius + 1e-6)
+    out[np.flatnonzero(candidates)] = ~np.isfinite(dist)
+    return out
+
+
 def _fill_nearest(geometry: GridGeometry, rows: np.ndarray, features: np.ndarray,
                   weight: np.ndarray, empty: np.ndarray, centroids: np.ndarray | None = None,
-                  chunk: int = 65536):
+                  chunk: int = 65536, source: np.ndarray | None = None):
     """Give the node rows ``empty`` (u,) the features of their nearest node of ``rows`` (k,)
     with weight 0: nearest by the distance from the empty node's position to ``centroids``
     (k, 3) world frame, the mean surface point each node holds, when given; else between node
-    positions. Returns the merged (sorted rows, (k + u, D) features, (k + u,) weights); the
-    features are written into one new array, ``chunk`` rows at a time."""
+    positions; only among the rows ``source`` (k,) bool when given. Returns the merged (sorted
+    rows, (k + u, D) features, (k + u,) weights); the features are written into one new array,
+    ``chunk`` rows at a time."""
     from scipy.spatial import cKDTree
 
-    if len(empty) == 0 or len(rows) == 0:
+    pick = np.arange(len(rows)) if source is None else np.flatnonzero(source)
+    if len(empty) == 0 or len(pick) == 0:
         return rows, features, weight
     origin = np.asarray(geometry.origin)
     sites = (centroids if centroids is not None
              else origin + geometry.unflat_index(rows) * geometry.voxel_size)
-    _, near = cKDTree(sites).query(origin + geometry.unflat_index(empty) * geometry.voxel_size,
-                                   k=1)
+    _, near = cKDTree(sites[pick]).query(
+        origin + geometry.unflat_index(empty) * geometry.voxel_size, k=1)
+    near = pick[near]
     merged = np.sort(np.concatenate([rows, empty]))
     at_rows, at_empty = np.searchsorted(merged, rows), np.searchsorted(merged, empty)
     feats = np.empty((len(merged), features.shape[1]), features.dtype)
@@ -419,7 +528,8 @@ def fuse_features(field, data: FrameData, feature_maps, cfg, guide=None,
     rows, feats, wsum = rows.numpy().astype(np.int64), acc.numpy(), wsum.numpy()
     if fusion.fill == "nearest":
         rows, feats, wsum = _fill_nearest(field.geometry, rows, feats, wsum,
-                                          empty.numpy().astype(np.int64), weights.centroids)
+                                          empty.numpy().astype(np.int64), weights.centroids,
+                                          source=weights.aligned)
     log.info("fused %d-d features into %d of %d occupied voxels (%d of them from the nearest "
              "surface voxel)", dim, len(rows), len(weights.rows),
              len(empty) if fusion.fill == "nearest" else 0)
@@ -434,7 +544,8 @@ def refine_l1(grid: FeatureGrid, field, data: FrameData, feature_maps, cfg, iter
     with the weights ``w'`` of ``fusion`` (pass the one ``grid`` was fused with).
 
     Each step uses ``frames_per_step`` random frames. Returns a new :class:`FeatureGrid` on the
-    same nodes.
+    same nodes (nodes without ``w'``, filled or fallen back to their rendering weights, keep
+    their features).
     """
     import torch
 
