@@ -122,12 +122,17 @@ def training_scene_dirs(datasets: Sequence[str | Path], held_out: Sequence[str |
 
 
 def _sample_key(scene) -> dict:
+    """What a cached sample was built from: the field checkpoint, the pixel encoder, the fusion
+    and the superpoints (the pooled features change with each)."""
     from ..features.extractors import extractor_key
+    from ..features.fusion import FusionConfig
     from ..field import checkpoint_path
     from ..field.scene_field import checkpoint_key
+    from .superpoints import superpoint_preset
 
     ckpt = checkpoint_path(scene.root)
     return {**(checkpoint_key(ckpt) if ckpt.is_file() else {}), **extractor_key("lseg"),
+            "fusion": FusionConfig().key(), "superpoints": superpoint_preset("lseg").key(),
             "sample_version": SAMPLE_VERSION}
 
 
