@@ -101,3 +101,13 @@ def snapshot(root: Path) -> dict[str, tuple[int, int]]:
 def folder_snapshot():
     """``folder_snapshot(root)`` -> a dict of every file under ``root`` (size, mtime)."""
     return snapshot
+
+
+@pytest.fixture(scope="module")
+def fused_scene():
+    """The fusion tests' box room (:func:`field_scene.fused_room`), built once per module on
+    one torch thread."""
+    from field_scene import fused_room, one_torch_thread
+
+    with one_torch_thread():
+        return fused_room()

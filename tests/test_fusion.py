@@ -6,7 +6,7 @@ import torch
 
 from clr3d_core.errors import InputError, SceneError
 from clr3d_core.features import fuse_features, load_feature_grid, refine_l1, save_feature_grid
-from field_scene import N_LABELS, fused_room, fusion_config, one_torch_thread
+from field_scene import N_LABELS, fusion_config, one_torch_thread
 
 CFG = fusion_config()
 
@@ -17,17 +17,12 @@ def _threads():
         yield
 
 
-@pytest.fixture(scope="module")
-def scene():
-    return fused_room()
-
-
 def _agreement(grid, room):
     return float((grid.features.argmax(1) == room.label_at(grid.points())).mean())
 
 
-def test_one_hot_labels_fuse_to_the_ground_truth_labels(scene):
-    data, onehot, room, field = scene
+def test_one_hot_labels_fuse_to_the_ground_truth_labels(fused_scene):
+    data, onehot, room, field = fused_scene
     grid = fuse_features(field, data, onehot, CFG)
     assert grid.dim == N_LABELS
     # stored only on occupied voxels, and a good share of them
@@ -43,38 +38,8 @@ def test_one_hot_labels_fuse_to_the_ground_truth_labels(scene):
     assert _agreement(refined, room) >= 0.95
 
 
-def test_weighted_mean_is_the_l2_minimiser(scene):
-    """Perturbing the fused features can only raise the L2 alignment loss."""
-    from clr3d_core.features.fusion import _frame_samples
-    from clr3d_core.field.density_volume import DensityVolume
-
-    data, onehot, _, field = scene
-    volume = DensityVolume(field)
-    sub = data.subset(range(6))
-    maps = np.random.default_rng(0).normal(size=(6, 12, 12, 5)).astype(np.float32)
-    grid = fuse_features(field, sub, maps, CFG, min_weight=0.0)  # the exact L2 loss below
-    slot_of = torch.full((field.geometry.n_nodes,), -1, dtype=torch.int64)
-    slot_of[torch.from_numpy(grid.rows)] = torch.arange(len(grid.rows))
-
-    def loss(feats):
-        total = 0.0
-        for i in range(sub.n):
-            fmap = torch.from_numpy(maps[i]).reshape(-1, 5)
-            with torch.no_grad():
-                for ray, slot, w in _frame_samples(volume, sub, i, (12, 12), slot_of, CFG, None,
-                                                   4096):
-                    total += float((w[:, None] * (feats[slot] - fmap[ray]) ** 2).sum())
-        return total
-
-    best = torch.from_numpy(grid.features)
-    base = loss(best)
-    for scale in (0.05, 0.2):
-        noise = torch.from_numpy(np.random.default_rng(1).normal(size=best.shape)).float()
-        assert loss(best + scale * noise) > base
-
-
-def test_feature_grid_round_trip_and_query(tmp_path, scene):
-    data, onehot, room, field = scene
+def test_feature_grid_round_trip_and_query(tmp_path, fused_scene):
+    data, onehot, room, field = fused_scene
     grid = fuse_features(field, data.subset(range(4)), onehot[:4], CFG)
     path = tmp_path / "features.npz"
     save_feature_grid(path, grid)
@@ -89,8 +54,8 @@ def test_feature_grid_round_trip_and_query(tmp_path, scene):
         load_feature_grid(tmp_path / "nothing.npz")
 
 
-def test_bad_feature_maps_are_refused(scene):
-    data, onehot, _, field = scene
+def test_bad_feature_maps_are_refused(fused_scene):
+    data, onehot, _, field = fused_scene
     with pytest.raises(InputError, match="feature maps"):
         fuse_features(field, data, onehot[:3], CFG)
     with pytest.raises(InputError, match=r"\(h, w, D\)"):

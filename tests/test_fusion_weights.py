@@ -10,7 +10,7 @@ from clr3d_core.errors import InputError
 from clr3d_core.features import fuse_features
 from clr3d_core.features.fusion import FILLS, FusionConfig, _frame_samples
 from clr3d_core.field.density_volume import DensityVolume
-from field_scene import fused_room, fusion_config, one_torch_thread
+from field_scene import fusion_config, one_torch_thread
 
 CFG = fusion_config()
 SURFACE = FusionConfig(deposit="surface", fill_radius=0.0)  # the nearest fill without a limit
@@ -27,13 +27,8 @@ def _threads():
 
 
 @pytest.fixture(scope="module")
-def scene():
-    return fused_room()
-
-
-@pytest.fixture(scope="module")
-def grids(scene):
-    data, onehot, _, field = scene
+def grids(fused_scene):
+    data, onehot, _, field = fused_scene
     return {name: fuse_features(field, data, onehot, CFG, fusion=f)
             for name, f in (("samples", SAMPLES), ("band", BAND), ("surface", SURFACE),
                             ("band_rendering", BAND_RENDERING),
@@ -70,11 +65,11 @@ def test_every_choice_stores_the_nodes_the_rendering_weights_reach(grids):
         np.testing.assert_allclose(grids[name].features.sum(1), 1.0, atol=1e-4)
 
 
-def test_surface_deposit_labels_boundary_nodes_by_the_surface_they_hold(scene, grids):
+def test_surface_deposit_labels_boundary_nodes_by_the_surface_they_hold(fused_scene, grids):
     """Against the label of the closest true surface of each node: the surface deposit is at
     least as good as the rendering weights everywhere, and better on the nodes next to another
     label (box on floor, box against wall, floor meets wall)."""
-    _, _, room, _ = scene
+    _, _, room, _ = fused_scene
     rows = grids["samples"].rows
     truth = room.label_at(grids["samples"].points())
     edge = _boundary(grids["samples"], truth)
@@ -87,8 +82,8 @@ def test_surface_deposit_labels_boundary_nodes_by_the_surface_they_hold(scene, g
     assert right["band"][edge].mean() >= right["samples"][edge].mean() - 0.01
 
 
-def test_surface_deposit_puts_each_ray_in_one_node(scene):
-    data, _, _, field = scene
+def test_surface_deposit_puts_each_ray_in_one_node(fused_scene):
+    data, _, _, field = fused_scene
     volume = DensityVolume(field)
     slot_of = torch.arange(field.geometry.n_nodes)
     pairs = list(_frame_samples(volume, data, 0, (24, 24), slot_of, CFG, None, 4096, 1e-2,
@@ -101,8 +96,8 @@ def test_surface_deposit_puts_each_ray_in_one_node(scene):
     assert (w == 0).sum() >= len(kept)
 
 
-def test_fill_none_leaves_out_nodes_without_alignment_weight(scene, grids):
-    data, onehot, _, field = scene
+def test_fill_none_leaves_out_nodes_without_alignment_weight(fused_scene, grids):
+    data, onehot, _, field = fused_scene
     grid = fuse_features(field, data, onehot, CFG, fusion=FusionConfig(deposit="surface",
                                                                        fill="none"))
     assert len(grid.rows) < len(grids["surface"].rows)
@@ -112,8 +107,8 @@ def test_fill_none_leaves_out_nodes_without_alignment_weight(scene, grids):
     assert filled.sum() == len(grids["surface"].rows) - len(grid.rows)
 
 
-def test_the_default_is_a_one_voxel_band_with_a_near_fill(scene, grids):
-    data, onehot, _, field = scene
+def test_the_default_is_a_one_voxel_band_with_a_near_fill(fused_scene, grids):
+    data, onehot, _, field = fused_scene
     default = FusionConfig(surface_band=1.0, fill="nearest", fill_radius=1.5)
     assert FusionConfig() == default
     assert FusionConfig().key() == {"deposit": "samples", "surface_band": 1.0, "fill": "nearest",
@@ -125,17 +120,19 @@ def test_the_default_is_a_one_voxel_band_with_a_near_fill(scene, grids):
     np.testing.assert_array_equal(grid.features, same.features)
 
 
-def test_a_wide_band_keeps_the_rendering_weights(scene, grids):
-    data, onehot, _, field = scene
+def test_a_wide_band_keeps_the_rendering_weights(fused_scene, grids):
+    data, onehot, _, field = fused_scene
     wide = fuse_features(field, data, onehot, CFG, fusion=FusionConfig(surface_band=100.0))
     np.testing.assert_array_equal(wide.rows, grids["samples"].rows)
     np.testing.assert_allclose(wide.features, grids["samples"].features, atol=1e-6)
 
 
-@pytest.mark.parametrize("fusion", [BAND, SURFACE])
-def test_the_fused_features_minimise_the_weighted_l2_loss(scene, fusion):
-    """Perturbing the fused features can only raise the loss with the chosen weights w'."""
-    data, _, _, field = scene
+@pytest.mark.parametrize("fusion", [SAMPLES, BAND, SURFACE], ids=["samples", "band", "surface"])
+def test_the_fused_features_minimise_the_weighted_l2_loss(fused_scene, fusion):
+    """Perturbing the fused features can only raise the loss with the chosen weights w' (with
+    every sample's rendering weight: the paper's L2 alignment loss, whose minimiser the
+    rendering-weighted mean is)."""
+    data, _, _, field = fused_scene
     volume = DensityVolume(field)
     sub = data.subset(range(6))
     maps = np.random.default_rng(0).normal(size=(6, 12, 12, 5)).astype(np.float32)
@@ -198,10 +195,10 @@ def test_surface_deposit_with_rendering_fill(grids):
     np.testing.assert_allclose(mixed.features.sum(1), 1.0, atol=1e-4)
 
 
-def test_the_rendering_weights_come_with_the_pairs(scene):
+def test_the_rendering_weights_come_with_the_pairs(fused_scene):
     """_frame_samples(rendering=True) adds each pair's rendering weight; the band weight of a
     pair never exceeds it."""
-    data, _, _, field = scene
+    data, _, _, field = fused_scene
     volume = DensityVolume(field)
     slot_of = torch.arange(field.geometry.n_nodes)
     plain = list(_frame_samples(volume, data, 0, (24, 24), slot_of, CFG, None, 4096, 1e-2, BAND))
@@ -223,13 +220,13 @@ def test_fill_radius_is_in_the_key_and_decides_the_fallback():
         FusionConfig(fill_radius=-1.0)
 
 
-def test_fill_radius_copies_near_nodes_and_keeps_far_ones_their_own_mean(scene, grids):
+def test_fill_radius_copies_near_nodes_and_keeps_far_ones_their_own_mean(fused_scene, grids):
     """A radius below one voxel falls back everywhere (= fill 'rendering'), a huge one never
     (= the nearest fill); in between, only the missed nodes farther than the radius from
     every band-weighted node keep their rendering-weighted mean."""
     from scipy.spatial import cKDTree
 
-    data, onehot, _, field = scene
+    data, onehot, _, field = fused_scene
     band, mixed, samples = grids["band"], grids["band_rendering"], grids["samples"]
     tiny, huge, mid = (fuse_features(field, data, onehot, CFG,
                                      fusion=FusionConfig(surface_band=1.0, fill_radius=r))
