@@ -55,8 +55,10 @@ class FieldConfig:
     occupancy_every: int = option(100, "refresh the occupancy mask every this many steps")
     init_truncation: float = option(0.12, "depth-guided init: truncation of the averaged projected "
                                           "signed distances, metres")
-    init_max_frames: int = option(48, "depth-guided init: at most this many frames (evenly spread) "
-                                       "are fused")
+    init_max_frames: int = option(
+        0, "depth-guided init: fuse at most this many training frames (evenly spread); 0 fuses "
+           "all of them. Nodes no fused frame saw start solid, so a cap leaves house surfaces "
+           "thick: 48 of 210 frames left half of a house's surface nodes unseen")
     bounds_margin: float = option(0.1, "margin added around the depth/camera bounds, metres")
     background: float = option(0.0, "grey level composited behind the last sample")
     checkpoint_every: int = option(200, "write a checkpoint every this many steps (and at the end)")
@@ -67,6 +69,8 @@ class FieldConfig:
             raise InputError(f"colour_mode must be 'rgb' or 'mlp', not {self.colour_mode!r}")
         if self.voxel_size <= 0 or self.iterations < 0 or self.rays_per_step < 1:
             raise InputError("voxel_size must be > 0, iterations >= 0, rays_per_step >= 1")
+        if self.init_max_frames < 0:
+            raise InputError("init_max_frames must be >= 0 (0: every training frame)")
         if len(self.upsample_at) != self.coarse_levels:
             raise InputError(f"upsample_at needs one step per coarse level ({self.coarse_levels}), "
                              f"got {self.upsample_at}")
