@@ -99,17 +99,18 @@ def _dataset_scenes(root: Path, split: str) -> tuple[list[Path], list[Path]]:
 
 def learn_prior(train_scenes: list[Path], n: int, voxel: float):
     """A :class:`~clr3d_core.segment.SizePrior` from ground-truth instance footprints (areas
-    and long sides) of the first ``n`` training scenes (their mesh voxelised); the typical prior
-    when ``n`` is 0."""
+    and long sides) and heights of the first ``n`` training scenes (their mesh voxelised); the
+    typical prior when ``n`` is 0."""
     from ..scene import load_scene
     from ..segment import SizePrior
-    from ..segment.prior import cells_extent, footprint_cells
+    from ..segment.prior import cells_extent, footprint_cells, vertical_extent
     from ..segment.sources import mesh_voxels
 
     if n <= 0 or not train_scenes:
         return SizePrior.typical()
     areas: dict[str, list[float]] = defaultdict(list)
     sides: dict[str, list[float]] = defaultdict(list)
+    heights: dict[str, list[float]] = defaultdict(list)
     for path in train_scenes[:n]:
         scene = load_scene(path)
         ls = mesh_voxels(scene, voxel)
@@ -119,8 +120,9 @@ def learn_prior(train_scenes: list[Path], n: int, voxel: float):
                 cells = footprint_cells(ls.voxels.points[sel], voxel)
                 areas[obj.label].append(len(cells) * voxel * voxel)
                 sides[obj.label].append(cells_extent(cells, voxel))
+                heights[obj.label].append(vertical_extent(ls.voxels.points[sel], voxel))
     return SizePrior.from_instances(dict(areas), f"{min(n, len(train_scenes))} training scenes",
-                                    extents=dict(sides))
+                                    extents=dict(sides), heights=dict(heights))
 
 
 def score_scene(seg, gt, voxel: float, seen_only: bool = True) -> dict[str, Any]:

@@ -56,7 +56,11 @@ class SegmentConfig:
     split_margin: float = option(1.25, "default method: a cluster is one instance while its "
                                        "footprint is at most this times the largest typical "
                                        "single-instance footprint of its category (and its long "
-                                       "side within extent_margin); larger ones are split")
+                                       "side within extent_margin); larger ones are split, "
+                                       "into round(footprint / median footprint) parts or, "
+                                       "when the prior knows the median long side (SizePrior."
+                                       "side), as many as the cluster's long side holds if "
+                                       "more (pillows in a row)")
     extent_margin: float = option(
         1.35, "default method: a cluster whose footprint's long side exceeds this times the "
               "category's longest usual single-instance side is not one instance (two pillows "
@@ -84,6 +88,27 @@ class SegmentConfig:
             "parts that each fit one instance, not into round(area / median) parts: their "
             "footprint is mostly its boundary ring, so areas of touching instances do not add up")
     max_split: int = option(12, "default method: most instances one cluster is split into")
+    height_margin: float = option(
+        1.35, "default method, categories whose prior knows their tallest usual height "
+              "(SizePrior.tall) only: two fragments one above the other (see stack_overlap) "
+              "merge only while their union is at most this times that height (grown by "
+              "label_spread voxels at top and bottom): a lamp's base and shade are one lamp's "
+              "height, two books on two shelves are not; and a fragment taller than that "
+              "whose nodes leave empty z layers (bridged by link_gap: a shelf board between "
+              "two books) is cut at those layers; 0 turns both rules off")
+    stack_overlap: float = option(
+        0.5, "default method: two fragments of one label lie one above the other (a floor "
+             "lamp's shade over its base, a plant's leaves over its pot, the pole or stem "
+             "between them too thin to be seen) when this share of the smaller one's footprint "
+             "cells lies inside the other's footprint; they merge when the union fits one "
+             "instance by footprint, long side and height (height_margin: that also bounds "
+             "the gap between them)")
+    part_floor: float = option(
+        1.0, "default method: a size-prior split (not of small categories) into "
+             "round(area / median) parts that leaves a part below this times the category's "
+             "smallest usual single-instance footprint (grown by label_spread) cut through an "
+             "object: the cluster is split into one part fewer while those parts all still fit "
+             "one instance (a ring of six chairs whose footprint reads seven); 0 turns it off")
     min_confidence: float = option(
         0.4, "default method, voxels with a label confidence only (the lseg source): instances "
              "whose nodes' mean probability of their own label is below this are dropped as not "
@@ -131,6 +156,10 @@ class SegmentConfig:
             raise InputError(f"extent_margin must be positive, got {self.extent_margin}")
         if self.merge_gap < 0 or self.part_fraction < 0 or self.hidden_gap < 0:
             raise InputError("merge_gap, hidden_gap and part_fraction must not be negative")
+        if self.height_margin < 0 or self.part_floor < 0:
+            raise InputError("height_margin and part_floor must not be negative")
+        if not 0 < self.stack_overlap <= 1:
+            raise InputError(f"stack_overlap must be in (0, 1], got {self.stack_overlap}")
         if not 0 < self.hidden_share <= 1:
             raise InputError(f"hidden_share must be in (0, 1], got {self.hidden_share}")
         if not 0 <= self.min_confidence < 1:

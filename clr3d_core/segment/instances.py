@@ -26,22 +26,35 @@ Both methods work per concept label on the nodes with that label (and density ab
     :data:`~clr3d_core.segment.prior.FEW` times is at least the pooled spread of the others
     times its median (:meth:`~clr3d_core.segment.prior.SizePrior.big`).
 
+  0. **Stacked layers split.** A fragment taller than one instance of its category
+     (:func:`fits_tall`, needs the prior's height) whose nodes leave empty z layers — levels
+     that ``cfg.link_gap`` bridged, a shelf board between two books — is cut at those layers
+     (:func:`split_layers`); a vase or a lamp is a column without such a layer and stays whole.
+     Each layer then goes through rule 1.
   1. **Size-prior split.** DBSCAN merges instances that touch (chairs pushed together, pillows
      side by side on a bed). A cluster of footprint ``A`` that does not fit one instance (by
      area, or by its long side: two pillows end to end fill about one large pillow's area) is
-     split by k-means on its xy positions (objects that touch stand side by side, not on top
-     of each other: a cup on a table is another label) into ``k = max(2, round(A / median))``
-     parts (:func:`split_count`), at most ``cfg.max_split``. For small categories (median
+     split by k-means on its xy positions (objects that touch stand side by side, not on top of
+     each other: a cup on a table is another label) into ``k = max(2, round(A / median))`` parts
+     (:func:`split_count`), at most ``cfg.max_split`` — or, when the prior knows the category's
+     median long side, into as many as the cluster's long side holds median sides if that is
+     more (three pillows in a row read as two and a half by area). For small categories (median
      footprint under ``cfg.small_cells`` lattice cells: books, cups, pictures) a footprint is
-     mostly its one-cell boundary ring and fused labels widen it further, so the areas of touching
-     instances do not add up: such a cluster is split into the fewest parts ``k >= 2`` that each
-     fit one instance (``round(A / median)`` when none does). Categories without a prior are
-     never split. For the other categories the parts of a split join again when they share
-     too much of the cut (:func:`rejoin_cut`): touching instances meet along a small contact
-     (a seat edge, the seam of two pillows), while the halves of one object larger than the
-     prior expects share its whole cross-section — nodes touching the other part (26-neighbours,
-     both sides counted) above ``cfg.cut_fraction`` of the smaller part, judged only for parts
-     of at least ``cfg.cut_min_nodes`` nodes (a smaller part is mostly boundary).
+     mostly its one-cell boundary ring and fused labels widen it further, so the areas of
+     touching instances do not add up: such a cluster is split into the fewest parts ``k >= 2``
+     that each fit one instance (``round(A / median)`` when none does). Categories without a
+     prior are never split. For the other categories ``round(A / median)`` overcounts when fused
+     labels fill the gaps between the objects (a ring of six chairs round a table reads seven):
+     when a part comes out below ``cfg.part_floor`` times the category's smallest usual single
+     footprint (:meth:`~clr3d_core.segment.prior.SizePrior.least`, grown like the others) the
+     cut went through an object, and the cluster is split
+     into one part fewer while those parts all still fit one instance. Then the parts of a split
+     join again when they share too much of the cut (:func:`rejoin_cut`): touching instances
+     meet along a small contact (a seat edge, the seam of two pillows), while the halves of one
+     object larger than the prior expects share its whole cross-section — nodes touching the
+     other part (26-neighbours, both sides counted) above ``cfg.cut_fraction`` of the smaller
+     part, judged only for parts of at least ``cfg.cut_min_nodes`` nodes (a smaller part is
+     mostly boundary).
   2. **Partial fragments merge.** Fused labels leave one object in pieces: a table top and its
      pedestal, a chair cut by a strip of unseen voxels. A fragment whose footprint is below
      ``cfg.part_fraction`` times the category's median single footprint joins the nearest
@@ -49,14 +62,23 @@ Both methods work per concept label on the nodes with that label (and density ab
      the two together still fit one instance; smallest fragments first, until nothing changes.
      Up to ``cfg.hidden_gap`` metres when the gap is hidden: at least ``cfg.hidden_share`` of
      the segment between the nearest nodes lies under a node of another label (a rug under a
-     table, chair pieces under a table top) — the cameras never saw that gap empty, while a
-     gap seen as free floor separates two objects.
-     Whole instances (a book on each shelf) never merge, however close.
-  3. **Noise rule.** Then a fragment is dropped when it has fewer than ``cfg.min_voxels`` nodes, or
-     when its footprint is below ``cfg.noise_area_fraction`` times the category's smallest usual
-     single-instance footprint (:meth:`~clr3d_core.segment.prior.SizePrior.small`) and below
-     ``cfg.keep_area`` (0.1 m²: a larger cluster is a large object seen only in part — a rug
-     half hidden under a table — not noise).
+     table, chair pieces under a table top) — the cameras never saw that gap empty, while a gap
+     seen as free floor separates two objects. Whole instances (a book on each shelf) never
+     merge, however close. Before that, **stacked fragments merge** (:func:`merge_stacked`): a
+     floor lamp's shade over its base, a plant's leaves over its pot, the pole or stem between
+     them too thin for the field — two whole footprints one above the other, so rule 2's
+     partial-fragment test does not apply. Two fragments whose footprints overlap
+     (``cfg.stack_overlap`` of the smaller one's cells inside the other's), with an empty layer
+     between them, merge when their union fits one instance by footprint, long side and
+     *height*: at most ``cfg.height_margin`` times the category's tallest usual height
+     (:meth:`~clr3d_core.segment.prior.SizePrior.tall`, grown by ``cfg.label_spread`` voxels at
+     top and bottom; :func:`fits_tall`) — two books on two shelves are twice a book's height.
+     Off for a category whose prior has no height (the typical prior).
+  3. **Noise rule.** Then a fragment is dropped when it has fewer than ``cfg.min_voxels`` nodes,
+     or when its footprint is below ``cfg.noise_area_fraction`` times the category's smallest
+     usual single-instance footprint (:meth:`~clr3d_core.segment.prior.SizePrior.small`) and
+     below ``cfg.keep_area`` (0.1 m²: a larger cluster is a large object seen only in part — a
+     rug half hidden under a table — not noise).
 """
 
 from __future__ import annotations
@@ -68,7 +90,7 @@ import numpy as np
 from ..jobs import CancelToken, check
 from .config import SegmentConfig
 from .dbscan import dbscan_clusters
-from .prior import SizePrior, cells_extent, footprint_cells, grown_area
+from .prior import SizePrior, cells_extent, footprint_cells, grown_area, vertical_extent
 from .structures import Instance, VoxelLabels
 
 log = logging.getLogger(__name__)
@@ -100,16 +122,23 @@ def fits_one(area: float, extent: float | None, label: str, prior: SizePrior,
 def split_count(area: float, label: str, prior: SizePrior, cfg: SegmentConfig,
                 extent: float | None = None, cell: float = 0.0) -> int:
     """How many instances a cluster of footprint ``area`` (m²) and long side ``extent`` (m)
-    holds by area alone: 0 = noise, 1 = fits one instance, else ``max(2, round(area /
-    median))`` capped at ``cfg.max_split`` (see the module docstring)."""
+    holds: 0 = noise, 1 = fits one instance, else ``max(2, round(area / median), round(extent /
+    median side))`` capped at ``cfg.max_split`` (see the module docstring; the side term only
+    when the prior knows the category's median long side, both grown by ``cfg.label_spread``
+    voxels on every side)."""
     if not prior.knows(label):
         return 1
     if area < min(cfg.noise_area_fraction * prior.small(label), cfg.keep_area):
         return 0
     if fits_one(area, extent, label, prior, cfg, cell):
         return 1
-    one = grown_area(prior.median[label], prior.longest.get(label), cfg.label_spread * cell)
-    return int(min(cfg.max_split, max(2, round(area / one))))
+    ring = cfg.label_spread * cell
+    one = grown_area(prior.median[label], prior.longest.get(label), ring)
+    k = round(area / one)
+    side = prior.side.get(label)
+    if extent is not None and side is not None:  # a row of instances end to end
+        k = max(k, round(extent / (side + 2.0 * ring)))
+    return int(min(cfg.max_split, max(2, k)))
 
 
 def linked_clusters(ijk: np.ndarray, gap: int) -> np.ndarray:
@@ -170,6 +199,7 @@ def segment_instances(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
             frags = [nodes[cluster == c] for c in np.unique(cluster)]
             pieces = [p for members in frags for p in split_fragment(voxels, members, name,
                                                                      prior, cfg)]
+            pieces = merge_stacked(voxels, pieces, name, prior, cfg)
             pieces = merge_fragments(voxels, pieces, name, prior, cfg)
             kept = [p for p in pieces if not is_noise(voxels, p, name, prior, cfg)]
             dropped += len(pieces) - len(kept)
@@ -300,9 +330,51 @@ def is_noise(voxels: VoxelLabels, nodes: np.ndarray, name: str, prior: SizePrior
                        cfg) == 0
 
 
+def fits_tall(height: float, label: str, prior: SizePrior, cfg: SegmentConfig,
+              cell: float = 0.0) -> bool:
+    """Whether a cluster ``height`` metres tall (:func:`~clr3d_core.segment.prior.vertical_extent`)
+    is not taller than one instance of ``label``: at most ``cfg.height_margin`` times the
+    category's tallest usual height (:meth:`~clr3d_core.segment.prior.SizePrior.tall`) grown by
+    ``cfg.label_spread`` voxels at top and bottom. True when the prior knows no height or the
+    rule is off (``height_margin`` 0)."""
+    tall = prior.tall(label) if prior.knows(label) else None
+    if tall is None or cfg.height_margin <= 0:
+        return True
+    return height <= cfg.height_margin * (tall + 2.0 * cfg.label_spread * cell)
+
+
+def split_layers(voxels: VoxelLabels, members: np.ndarray, name: str, prior: SizePrior,
+                 cfg: SegmentConfig) -> list[np.ndarray]:
+    """Rule 0 of the default method (module docstring): a fragment taller than one instance
+    (:func:`fits_tall`) with empty z layers in it (levels of the lattice holding none of its
+    nodes, bridged by ``cfg.link_gap``: a shelf board between books) is cut at those layers;
+    other fragments come back whole. members : node indices into ``voxels``; returns the
+    layers' node indices, lowest first."""
+    cell = voxels.voxel_size
+    if fits_tall(vertical_extent(voxels.points[members], cell), name, prior, cfg, cell):
+        return [members]
+    level = np.rint(voxels.points[members, 2] / cell).astype(np.int64)
+    used = np.unique(level)
+    starts = used[np.r_[True, np.diff(used) > 1]]  # first level of each run of used levels
+    if len(starts) < 2:
+        return [members]
+    run = np.searchsorted(starts, level, side="right") - 1
+    return [members[run == r] for r in range(len(starts))]
+
+
 def split_fragment(voxels: VoxelLabels, members: np.ndarray, name: str, prior: SizePrior,
                    cfg: SegmentConfig) -> list[np.ndarray]:
-    """Rule 1 of the default method (module docstring) on one fragment: its instances' nodes."""
+    """Rules 0 and 1 of the default method (module docstring) on one fragment: its instances'
+    nodes."""
+    layers = split_layers(voxels, members, name, prior, cfg)
+    if len(layers) > 1:
+        return [p for layer in layers for p in _split_xy(voxels, layer, name, prior, cfg)]
+    return _split_xy(voxels, members, name, prior, cfg)
+
+
+def _split_xy(voxels: VoxelLabels, members: np.ndarray, name: str, prior: SizePrior,
+              cfg: SegmentConfig) -> list[np.ndarray]:
+    """Rule 1 of the default method (module docstring) on one fragment or layer."""
     pts = voxels.points[members]
     cell = voxels.voxel_size
     hole = _max_hole(name, prior)
@@ -311,20 +383,76 @@ def split_fragment(voxels: VoxelLabels, members: np.ndarray, name: str, prior: S
     k = split_count(area, name, prior, cfg, extent, cell)
     if k <= 1 or kmax < 2:
         return [members]
-    big = cfg.split_margin * grown_area(prior.big(name), prior.longest.get(name),
-                                        cfg.label_spread * cell)
+    ring = cfg.label_spread * cell
+    big = cfg.split_margin * grown_area(prior.big(name), prior.longest.get(name), ring)
     small = prior.median[name] < cfg.small_cells * cell * cell
-    for kk in range(max(2, int(np.ceil(area / big))), kmax + 1 if small else 0):
+    kmin = max(2, int(np.ceil(area / big)))
+
+    def parts_of(kk: int) -> list[np.ndarray]:
         part = _kmeans_xy(pts[:, :2], kk)
-        groups = [members[part == p] for p in range(kk) if (part == p).any()]
+        return [members[part == p] for p in range(kk) if (part == p).any()]
+
+    for kk in range(kmin, kmax + 1 if small else 0):
+        groups = parts_of(kk)
         if all(fits_one(_measure(voxels, g, hole)[0], None, name, prior, cfg, cell)
                for g in groups):
             break
     else:
         k = min(k, kmax)
-        part = _kmeans_xy(pts[:, :2], k)
-        groups = [members[part == p] for p in range(k) if (part == p).any()]
+        groups = parts_of(k)
+        if not small and cfg.part_floor > 0:
+            floor = cfg.part_floor * grown_area(prior.least(name), prior.longest.get(name), ring)
+            while k - 1 >= kmin and min(_measure(voxels, g, hole)[0] for g in groups) < floor:
+                fewer = parts_of(k - 1)
+                if not all(fits_one(_measure(voxels, g, hole)[0], None, name, prior, cfg, cell)
+                           for g in fewer):
+                    break
+                k, groups = k - 1, fewer
     return rejoin_cut(voxels.ijk(), groups, cfg.cut_fraction, cfg.cut_min_nodes)
+
+
+def merge_stacked(voxels: VoxelLabels, frags: list[np.ndarray], name: str, prior: SizePrior,
+                  cfg: SegmentConfig) -> list[np.ndarray]:
+    """Rule 2a of the default method (module docstring): fragments of label ``name`` one above
+    the other (``cfg.stack_overlap`` of the smaller one's footprint cells inside the other's,
+    an empty layer between them) merge — the closest pair in z first — while their union fits
+    one instance by footprint, long side and height (the height bounds the gap). Off for a
+    category whose height the prior does not know, and with ``height_margin`` 0.
+
+    frags : node index arrays into ``voxels``, one per fragment. Returns the merged list.
+    """
+    tall = prior.tall(name) if prior.knows(name) else None
+    if len(frags) < 2 or tall is None or cfg.height_margin <= 0:
+        return frags
+    cell = voxels.voxel_size
+    hole = _max_hole(name, prior)
+
+    def info(nodes: np.ndarray):
+        p = voxels.points[nodes]
+        cells = footprint_cells(p, cell, hole)
+        return nodes, p[:, 2].min(), p[:, 2].max(), set(map(tuple, cells.tolist()))
+
+    items = [info(f) for f in frags]
+    while True:
+        best = None
+        for a in range(len(items)):
+            for b in range(len(items)):
+                lo, hi = items[a], items[b]  # lo below hi
+                gap = hi[1] - lo[2] - cell  # empty metres between them
+                if a == b or gap < 0 or (best is not None and gap >= best[0]):
+                    continue
+                few, many = sorted((lo[3], hi[3]), key=len)
+                if len(few & many) < cfg.stack_overlap * len(few):
+                    continue
+                union = np.r_[lo[0], hi[0]]
+                u_area, u_ext = _measure(voxels, union, hole)
+                if fits_one(u_area, u_ext, name, prior, cfg, cell) and fits_tall(
+                        vertical_extent(voxels.points[union], cell), name, prior, cfg, cell):
+                    best = (gap, a, b, union)
+        if best is None:
+            return [x[0] for x in items]
+        _, a, b, union = best
+        items = [x for k, x in enumerate(items) if k not in (a, b)] + [info(union)]
 
 
 def rejoin_cut(ijk: np.ndarray, groups: list[np.ndarray], fraction: float,

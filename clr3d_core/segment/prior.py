@@ -10,7 +10,9 @@ A :class:`SizePrior` is learnt from scenes with ground truth (:meth:`SizePrior.f
 footprints of ground-truth instances measured the same way), or falls back to
 :data:`TYPICAL_FOOTPRINT_M2`, common-sense sizes of indoor objects. A learnt prior also keeps how
 many instances each size came from and the pooled spread of sizes, so that a category seen once
-or twice is not split the moment an instance is a little larger (:meth:`SizePrior.big`).
+or twice is not split the moment an instance is a little larger (:meth:`SizePrior.big`), and,
+when heights were measured, the tallest usual instance (:meth:`SizePrior.tall`): what tells a
+floor lamp seen as a base and a shade from two objects on two shelves of a bookcase.
 """
 
 from __future__ import annotations
@@ -102,6 +104,13 @@ def grown_area(area: float, long_side: float | None, ring: float) -> float:
     return (long + 2.0 * ring) * (area / long + 2.0 * ring)
 
 
+def vertical_extent(points: np.ndarray, cell: float) -> float:
+    """Height, metres, of ``points`` (n, 3) world: the z range of the nodes plus one cell (a
+    node stands for the cube around it); 0 for no points."""
+    z = np.asarray(points)[:, 2]
+    return float(np.ptp(z)) + cell if len(z) else 0.0
+
+
 def footprint_extent(points: np.ndarray, cell: float) -> float:
     """Long side, metres, of the footprint of ``points`` (n, 3) world (see :func:`cells_extent`)."""
     return cells_extent(footprint_cells(points, cell), cell)
@@ -113,7 +122,12 @@ class SizePrior:
     area, m², and ``longest``, the largest usual long side of a footprint, metres
     (:func:`footprint_extent`; categories without it are judged by area alone). ``counts``:
     instances measured per category (empty for the typical prior); ``spread``: the median
-    largest-to-median ratio of the categories measured at least :data:`FEW` times (1: none).
+    largest-to-median ratio of the categories measured at least :data:`FEW` times (1: none);
+    ``tallest``: the largest usual height of an instance, metres (:func:`vertical_extent`;
+    empty for the typical prior and for priors saved before heights were measured: the rules
+    that need a height are then off for that category); ``side``: the median long side of a
+    footprint, metres (how many instances stand in a row, :func:`~.instances.split_count`;
+    empty likewise).
 
     Learnt from measurements, ``largest`` is the largest single-instance footprint seen: a
     cluster no larger than that (times a margin) is never split, so categories whose sizes vary
@@ -127,6 +141,8 @@ class SizePrior:
     longest: dict[str, float] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
     spread: float = 1.0
+    tallest: dict[str, float] = field(default_factory=dict)
+    side: dict[str, float] = field(default_factory=dict)
 
     def big(self, label: str) -> float:
         """The largest usual single footprint of ``label``, m²: the largest seen, but for a
@@ -142,6 +158,25 @@ class SizePrior:
             big = max(big, self.spread * self.median[label])
         return big
 
+    def tall(self, label: str) -> float | None:
+        """The largest usual height of ``label``, metres, None when not measured; like
+        :meth:`big`, a category measured fewer than :data:`FEW` times gets at least ``spread``
+        times its tallest seen (one or two instances are no more than a median)."""
+        tall = self.tallest.get(label)
+        if tall is not None and 0 < self.counts.get(label, FEW) < FEW:
+            tall *= self.spread
+        return tall
+
+    def least(self, label: str) -> float:
+        """The smallest usual single footprint of ``label`` for judging a split's parts
+        (:meth:`small`), but for a category measured fewer than :data:`FEW` times at most its
+        median divided by ``spread``: the smallest of one or two instances is no less than a
+        median, as :meth:`big` says of the largest."""
+        least = self.small(label)
+        if 0 < self.counts.get(label, FEW) < FEW:
+            least = min(least, self.median[label] / self.spread)
+        return least
+
     def small(self, label: str) -> float:
         """The smallest usual single footprint of ``label`` (half the median when unknown)."""
         return self.smallest.get(label, self.median[label] / 2.0)
@@ -155,13 +190,17 @@ class SizePrior:
     @staticmethod
     def from_instances(footprints: dict[str, list[float]], source: str = "learnt",
                        fallback: "SizePrior | None" = None,
-                       extents: dict[str, list[float]] | None = None) -> "SizePrior":
+                       extents: dict[str, list[float]] | None = None,
+                       heights: dict[str, list[float]] | None = None) -> "SizePrior":
         """A prior from measured single-instance footprints per label (m²): the median, the
-        largest and the smallest, and from their long sides (``extents``, metres) the largest;
-        labels with no measurement keep ``fallback``'s values (the typical prior by default)."""
+        largest and the smallest, from their long sides (``extents``, metres) the largest and
+        the median, and
+        from their heights (``heights``, metres, :func:`vertical_extent`) the largest; labels
+        with no measurement keep ``fallback``'s values (the typical prior by default)."""
         fb = SizePrior.typical() if fallback is None else fallback
         median, largest, smallest = dict(fb.median), dict(fb.largest), dict(fb.smallest)
-        longest, counts = dict(fb.longest), dict(fb.counts)
+        longest, counts, tallest = dict(fb.longest), dict(fb.counts), dict(fb.tallest)
+        side = dict(fb.side)
         ratios = []
         for label, areas in footprints.items():
             a = np.asarray([x for x in areas if x > 0], np.float64)
@@ -176,8 +215,14 @@ class SizePrior:
             e = [x for x in sides if x > 0]
             if e and label in median:
                 longest[label] = float(max(e))
+                side[label] = float(np.median(e))
+        for label, hs in (heights or {}).items():
+            h = [x for x in hs if x > 0]
+            if h and label in median:
+                tallest[label] = float(max(h))
         spread = float(np.median(ratios)) if ratios else fb.spread
-        return SizePrior(median, largest, source, smallest, longest, counts, spread)
+        return SizePrior(median, largest, source, smallest, longest, counts, spread, tallest,
+                         side)
 
     def knows(self, label: str) -> bool:
         return label in self.median
@@ -185,7 +230,8 @@ class SizePrior:
     def to_dict(self) -> dict:
         return {"source": self.source, "median": self.median, "largest": self.largest,
                 "smallest": self.smallest, "longest": self.longest, "counts": self.counts,
-                "spread": self.spread}
+                "spread": self.spread, "tallest": self.tallest,
+                "side": self.side}
 
     @staticmethod
     def from_dict(d: dict, path: str | Path | None = None) -> "SizePrior":
@@ -196,15 +242,21 @@ class SizePrior:
             long = {str(k): float(v) for k, v in d.get("longest", {}).items()}
             counts = {str(k): int(v) for k, v in d.get("counts", {}).items()}
             spread = float(d.get("spread", 1.0))
+            tall = {str(k): float(v) for k, v in d.get("tallest", {}).items()}
+            side = {str(k): float(v) for k, v in d.get("side", {}).items()}
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise InputError(f"not a size prior ({exc}); expected {{'median': {{label: m2}}, "
                              f"'largest': {{label: m2}}}}", path) from exc
-        if set(med) != set(big) or not (set(small) | set(long) | set(counts)) <= set(med) or \
-                any(v <= 0 for v in (*med.values(), *big.values(), *small.values(),
-                                     *long.values(), *counts.values())) or spread < 1.0:
+        named = set(small) | set(long) | set(counts) | set(tall) | set(side)
+        if set(med) != set(big) or not named <= set(med) \
+                or any(v <= 0 for v in (*med.values(), *big.values(), *small.values(),
+                                        *long.values(), *counts.values(), *tall.values(),
+                                        *side.values())) \
+                or spread < 1.0:
             raise InputError("a size prior needs positive 'median' and 'largest' areas for the "
                              "same labels (and counts > 0, spread >= 1)", path)
-        return SizePrior(med, big, str(d.get("source", "file")), small, long, counts, spread)
+        return SizePrior(med, big, str(d.get("source", "file")), small, long, counts, spread,
+                         tall, side)
 
     @staticmethod
     def load(path: str | Path) -> "SizePrior":
