@@ -3,10 +3,10 @@
 Modules: :mod:`.structures` (``VoxelLabels`` in; ``Instance``, ``Room``, ``FloorPlan``,
 ``Segmentation`` out), :mod:`.config` (``SegmentConfig``), :mod:`.dbscan` (the paper's method),
 :mod:`.instances` (both instance methods, the noise rule), :mod:`.confidence` (dropping instances
-whose learnt labels are unsure), :mod:`.prior` (per-category footprint sizes), :mod:`.rooms`
-(floor-plan partition), :mod:`.segmentation` (everything in one call), :mod:`.sources` (labelled
-voxels from a scene: the field with fused labels, or the ground-truth mesh), :mod:`.picture`
-(the floor-plan image).
+whose learnt labels are unsure), :mod:`.prior` (per-category footprint sizes, long sides and
+heights), :mod:`.rooms` (floor-plan partition), :mod:`.segmentation` (everything in one call),
+:mod:`.sources` (labelled voxels from a scene: the field with fused labels, or the ground-truth
+mesh), :mod:`.picture` (the floor-plan image).
 """
 
 from .config import METHODS, SegmentConfig
