@@ -214,3 +214,22 @@ def test_corruption_swaps_in_neighbour_features_and_stays_unit(text):
                           feature_noise=0.1, feature_dropout=0.0)
     out = corrupt_features(feats, _neighbours(pairs, 4), text, cfg, np.random.default_rng(0))
     np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-5)
+
+
+def test_named_validation_scenes_are_held_back_whatever_the_sample_set(text):
+    rng = np.random.default_rng(0)
+    samples = [_synthetic_scene(rng, text, f"s{i}") for i in range(6)]
+    cfg = HeadTrainConfig(head=ContextHeadConfig(feature_dim=D, hidden=8), iterations=2,
+                          scenes_per_step=1, val_scenes=("s4", "s1"), threads=1)
+    for subset in (samples, samples[1:5]):
+        f = train_context_head(subset, cfg, text=text).figures
+        assert f["val"]["scenes"] == ["s4", "s1"]
+        assert f["val_scenes"] == 2 and f["train_scenes"] == len(subset) - 2
+    with pytest.raises(InputError, match="s9"):
+        train_context_head(samples, HeadTrainConfig(
+            head=ContextHeadConfig(feature_dim=D, hidden=8), iterations=1,
+            val_scenes=("s1", "s9")), text=text)
+    with pytest.raises(InputError, match="every training scene"):
+        train_context_head(samples[:2], HeadTrainConfig(
+            head=ContextHeadConfig(feature_dim=D, hidden=8), iterations=1,
+            val_scenes=("s0", "s1")), text=text)

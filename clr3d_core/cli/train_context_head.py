@@ -44,6 +44,9 @@ def add_parsers(sub) -> None:
     q.add_argument("--rounds", type=int, default=2, help="message-passing rounds")
     q.add_argument("--field-iterations", type=int, default=100,
                    help="field iterations (preset 'fast') for scenes without a field")
+    q.add_argument("--val-scene", action="append", default=[], metavar="NAME",
+                   help="a scene (folder name) held back for validation instead of a random "
+                        "tenth; repeatable")
     q.add_argument("--seed", type=int, default=0, help="seed")
     q.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: default)")
     q.add_argument("--force", action="store_true", help="replace existing weights")
@@ -70,7 +73,8 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                           iterations=args.iterations, scenes_per_step=args.scenes_per_step,
                           lr=args.lr, seed=args.seed, threads=args.threads,
                           neighbour_swap=args.neighbour_swap, text_mix=args.text_mix,
-                          field_iterations=args.field_iterations)
+                          field_iterations=args.field_iterations,
+                          val_scenes=tuple(args.val_scene))
     scenes = training_scene_dirs(args.datasets, args.held_out)
     if args.max_scenes:
         scenes = scenes[:args.max_scenes]

@@ -63,6 +63,9 @@ class HeadTrainConfig:
         "help": "range of the class weights"})
     val_fraction: float = field(default=0.1, metadata={
         "help": "share of the training scenes held back to report a validation accuracy"})
+    val_scenes: tuple[str, ...] = field(default=(), metadata={
+        "help": "names of the scenes held back for validation (replaces val_fraction, so that "
+                "runs on different sample sets are validated on the same scenes)"})
     seed: int = field(default=0, metadata={"help": "seed"})
     threads: int = field(default=0, metadata={"help": "torch CPU threads (0: default)"})
     field_iterations: int = field(default=100, metadata={
@@ -320,12 +323,30 @@ def corrupt_features(feats: np.ndarray, graph: tuple[np.ndarray, np.ndarray], te
     return out
 
 
+def _named_split(samples: Sequence[SceneSample], names: Sequence[str],
+                 order: np.ndarray) -> tuple[np.ndarray, int]:
+    """``order`` rearranged so that the samples named ``names`` come first (in that order),
+    and their count; InputError naming the missing scenes when a name has no sample or when
+    nothing would be left to train on."""
+    index = {s.name: i for i, s in enumerate(samples)}
+    missing = [n for n in names if n not in index]
+    if missing:
+        raise InputError(f"validation scenes without a training sample: {missing} (build "
+                         f"their samples or name other scenes)")
+    val = [index[n] for n in dict.fromkeys(names)]
+    if len(val) == len(samples):
+        raise InputError("every training scene is a validation scene; name fewer")
+    chosen = set(val)
+    rest = [i for i in order if i not in chosen]
+    return np.array(val + rest, np.int64), len(val)
+
+
 def train_context_head(samples: Sequence[SceneSample], cfg: HeadTrainConfig | None = None,
                        text: np.ndarray | None = None, progress: Progress | None = None,
                        cancel: CancelToken | None = None) -> HeadTrainResult:
-    """Train a :class:`ContextHead` on ``samples`` (see the module docstring). A share
-    ``val_fraction`` of the scenes (none when there are fewer than 5) is held back and scored
-    before and after (``figures``).
+    """Train a :class:`ContextHead` on ``samples`` (see the module docstring). The scenes named
+    ``val_scenes``, else a share ``val_fraction`` of them (none when there are fewer than 5),
+    are held back and scored before and after (``figures``).
 
     text : (K, D) unit text embeddings of the samples' vocabulary (None: MiniLM's,
         :func:`~clr3d_core.features.text.encode_texts`).
@@ -349,6 +370,8 @@ def train_context_head(samples: Sequence[SceneSample], cfg: HeadTrainConfig | No
     graphs = [_graph(s, vocab) for s in samples]
     order = rng.permutation(len(graphs))
     n_val = int(round(cfg.val_fraction * len(graphs))) if len(graphs) >= 5 else 0
+    if cfg.val_scenes:
+        order, n_val = _named_split(samples, cfg.val_scenes, order)
     val = [graphs[i] for i in order[:n_val]]
     train = [graphs[i] for i in order[n_val:]]
     cw = class_weights(train, len(vocab), cfg.class_weight_clip)
