@@ -392,10 +392,13 @@ def _split_xy(voxels: VoxelLabels, members: np.ndarray, name: str, prior: SizePr
         part = _kmeans_xy(pts[:, :2], kk)
         return [members[part == p] for p in range(kk) if (part == p).any()]
 
+    def all_fit(groups: list[np.ndarray]) -> bool:
+        return all(fits_one(_measure(voxels, g, hole)[0], None, name, prior, cfg, cell)
+                   for g in groups)
+
     for kk in range(kmin, kmax + 1 if small else 0):
         groups = parts_of(kk)
-        if all(fits_one(_measure(voxels, g, hole)[0], None, name, prior, cfg, cell)
-               for g in groups):
+        if all_fit(groups):
             break
     else:
         k = min(k, kmax)
@@ -404,8 +407,7 @@ def _split_xy(voxels: VoxelLabels, members: np.ndarray, name: str, prior: SizePr
             floor = cfg.part_floor * grown_area(prior.least(name), prior.longest.get(name), ring)
             while k - 1 >= kmin and min(_measure(voxels, g, hole)[0] for g in groups) < floor:
                 fewer = parts_of(k - 1)
-                if not all(fits_one(_measure(voxels, g, hole)[0], None, name, prior, cfg, cell)
-                           for g in fewer):
+                if not all_fit(fewer):
                     break
                 k, groups = k - 1, fewer
     return rejoin_cut(voxels.ijk(), groups, cfg.cut_fraction, cfg.cut_min_nodes)

@@ -154,16 +154,21 @@ class SizePrior:
         (:meth:`from_instances`).
         """
         big = max(self.largest[label], self.median[label])
-        if 0 < self.counts.get(label, FEW) < FEW:
+        if self._few(label):
             big = max(big, self.spread * self.median[label])
         return big
+
+    def _few(self, label: str) -> bool:
+        """Whether ``label``'s sizes were measured on fewer than :data:`FEW` instances (never
+        for the typical prior, which counts none)."""
+        return 0 < self.counts.get(label, FEW) < FEW
 
     def tall(self, label: str) -> float | None:
         """The largest usual height of ``label``, metres, None when not measured; like
         :meth:`big`, a category measured fewer than :data:`FEW` times gets at least ``spread``
         times its tallest seen (one or two instances are no more than a median)."""
         tall = self.tallest.get(label)
-        if tall is not None and 0 < self.counts.get(label, FEW) < FEW:
+        if tall is not None and self._few(label):
             tall *= self.spread
         return tall
 
@@ -173,7 +178,7 @@ class SizePrior:
         median divided by ``spread``: the smallest of one or two instances is no less than a
         median, as :meth:`big` says of the largest."""
         least = self.small(label)
-        if 0 < self.counts.get(label, FEW) < FEW:
+        if self._few(label):
             least = min(least, self.median[label] / self.spread)
         return least
 
@@ -194,9 +199,9 @@ class SizePrior:
                        heights: dict[str, list[float]] | None = None) -> "SizePrior":
         """A prior from measured single-instance footprints per label (m²): the median, the
         largest and the smallest, from their long sides (``extents``, metres) the largest and
-        the median, and
-        from their heights (``heights``, metres, :func:`vertical_extent`) the largest; labels
-        with no measurement keep ``fallback``'s values (the typical prior by default)."""
+        the median, and from their heights (``heights``, metres, :func:`vertical_extent`) the
+        largest; labels with no measurement keep ``fallback``'s values (the typical prior by
+        default)."""
         fb = SizePrior.typical() if fallback is None else fallback
         median, largest, smallest = dict(fb.median), dict(fb.largest), dict(fb.smallest)
         longest, counts, tallest = dict(fb.longest), dict(fb.counts), dict(fb.tallest)
