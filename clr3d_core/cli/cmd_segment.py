@@ -27,7 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "or dbscan (the paper's GET_INSTANCE)")
     parser.add_argument("--prior", default=None, metavar="FILE",
                         help="size prior JSON {'median': {label: m2}, 'largest': {label: m2}} "
-                             "(default: built-in typical sizes)")
+                             "(default: the shipped assets/models/size_prior.json, made by "
+                             "'clr3d train size-prior'; the built-in typical sizes when it is "
+                             "missing)")
     parser.add_argument("--voxel", type=float, default=0.04, metavar="M",
                         help="voxel size of the mesh source, metres (default 0.04)")
     parser.add_argument("--preset", default="fast", help="field preset when the scene has no "
@@ -46,6 +48,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from ..errors import InputError, OutputExistsError
     from ..scene import load_scene
     from ..segment import SegmentConfig, SizePrior, segment
+    from ..segment.prior import default_prior
     from ..segment.picture import floor_plan_image
     from ..segment.sources import field_voxels, mesh_voxels
     from ..storage import json_array, write_json, write_npz, write_png
@@ -59,7 +62,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if table.exists() and not args.force:
         raise OutputExistsError("a segmentation already exists (use --force to replace it)",
                                 table)
-    prior = SizePrior.typical() if args.prior is None else SizePrior.load(args.prior)
+    prior = default_prior() if args.prior is None else SizePrior.load(args.prior)
     if args.labels == "mesh":
         ls = mesh_voxels(scene, args.voxel)
     else:

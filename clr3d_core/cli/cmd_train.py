@@ -19,6 +19,7 @@ TRAINER_MODULES = (
     "train_qa_baseline",
     "train_relations",
     "train_context_head",
+    "train_size_prior",
 )
 
 
@@ -43,8 +44,8 @@ def _describe(r: dict[str, Any]) -> str:
 COMMAND = Command(
     name="train",
     help="train the models CLR3D ships: the 'lseg' pixel encoder (pixel-encoder), its scores "
-         "(score), the 3D context head (context-head), and the others listed by "
-         "'clr3d train --help'",
+         "(score), the 3D context head (context-head), the instance size prior (size-prior), "
+         "and the others listed by 'clr3d train --help'",
     add_arguments=_add_arguments,
     run=_run,
     describe=_describe,

@@ -5,9 +5,12 @@ labelled voxels from ``--labels`` (``field``: the scene's radiance field with fu
 labels of ``--features``; ``mesh``: the ground-truth mesh voxelised, which measures the
 segmentation algorithms alone — see :mod:`clr3d_core.segment.sources`), then
 :func:`clr3d_core.segment.segment` with ``--method`` (for ``mesh`` voxels with
-``label_spread = 0``: they are exact). The default method's size prior is learnt
-from the ground truth of up to ``--prior-scenes`` *training* scenes (footprints of their
-instances voxelised from the mesh), never from the scenes scored.
+``label_spread = 0``: they are exact). The default method's size prior (``--prior``) is by
+default learnt from the ground truth of up to ``--prior-scenes`` *training* scenes of the
+dataset (footprints of their instances voxelised from the mesh), never from the scenes scored;
+``--prior shipped`` benches the product's prior (``assets/models/size_prior.json``, see
+:func:`~clr3d_core.segment.prior.default_prior`), ``--prior typical`` the built-in sizes, and any
+other value is a prior JSON file.
 
 Figures (JSON keys):
 
@@ -38,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from ..jobs import Progress
 from .registry import Benchmark, register
 
 log = logging.getLogger(__name__)
@@ -62,8 +66,13 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also score the other method on the same voxels")
     parser.add_argument("--scenes", type=int, default=0, metavar="N",
                         help="score at most N scenes of the split (0: all)")
+    parser.add_argument("--prior", default="learnt", metavar="learnt|shipped|typical|FILE",
+                        help="the default method's size prior: learnt from the dataset's "
+                             "training scenes (default, see --prior-scenes), the shipped one "
+                             "(what 'clr3d ask' and 'clr3d eval' use), the built-in typical "
+                             "sizes, or a prior JSON file")
     parser.add_argument("--prior-scenes", type=int, default=32, metavar="N",
-                        help="training scenes the size prior is learnt from (0: built-in "
+                        help="training scenes a learnt size prior is learnt from (0: built-in "
                              "typical sizes; default 32: a category seen a few times only "
                              "gets a largest size that real instances exceed)")
     parser.add_argument("--voxel", type=float, default=0.04, metavar="M",
@@ -97,10 +106,13 @@ def _dataset_scenes(root: Path, split: str) -> tuple[list[Path], list[Path]]:
     return scenes, train
 
 
-def learn_prior(train_scenes: list[Path], n: int, voxel: float):
+def learn_prior(train_scenes: list[Path], n: int, voxel: float,
+                progress: Progress | None = None):
     """A :class:`~clr3d_core.segment.SizePrior` from ground-truth instance footprints (areas
-    and long sides) and heights of the first ``n`` training scenes (their mesh voxelised); the
-    typical prior when ``n`` is 0."""
+    and long sides) and heights of the first ``n`` training scenes (their mesh voxelised on a
+    lattice of ``voxel`` metres, which the prior records); the typical prior when ``n`` is 0.
+    ``progress(done, total)`` after each scene."""
+    from ..jobs import report
     from ..scene import load_scene
     from ..segment import SizePrior
     from ..segment.prior import cells_extent, footprint_cells, vertical_extent
@@ -111,7 +123,8 @@ def learn_prior(train_scenes: list[Path], n: int, voxel: float):
     areas: dict[str, list[float]] = defaultdict(list)
     sides: dict[str, list[float]] = defaultdict(list)
     heights: dict[str, list[float]] = defaultdict(list)
-    for path in train_scenes[:n]:
+    chosen = train_scenes[:n]
+    for k, path in enumerate(chosen):
         scene = load_scene(path)
         ls = mesh_voxels(scene, voxel)
         for obj in scene.ground_truth.objects:
@@ -121,8 +134,25 @@ def learn_prior(train_scenes: list[Path], n: int, voxel: float):
                 areas[obj.label].append(len(cells) * voxel * voxel)
                 sides[obj.label].append(cells_extent(cells, voxel))
                 heights[obj.label].append(vertical_extent(ls.voxels.points[sel], voxel))
-    return SizePrior.from_instances(dict(areas), f"{min(n, len(train_scenes))} training scenes",
-                                    extents=dict(sides), heights=dict(heights))
+        report(progress, k + 1, len(chosen), path.name)
+    return SizePrior.from_instances(dict(areas), f"{len(chosen)} training scenes",
+                                    extents=dict(sides), heights=dict(heights), voxel=voxel)
+
+
+def bench_prior(spec: str, train_scenes: list[Path], n: int, voxel: float):
+    """The size prior ``--prior`` names: ``learnt`` (:func:`learn_prior` of ``n`` training
+    scenes at ``voxel``), ``shipped`` (:func:`~clr3d_core.segment.prior.default_prior`; the
+    typical prior when the file is missing), ``typical`` or a prior JSON file."""
+    from ..segment import SizePrior
+    from ..segment.prior import default_prior
+
+    if spec == "learnt":
+        return learn_prior(train_scenes, n, voxel)
+    if spec == "shipped":
+        return default_prior()
+    if spec == "typical":
+        return SizePrior.typical()
+    return SizePrior.load(spec)
 
 
 def score_scene(seg, gt, voxel: float, seen_only: bool = True) -> dict[str, Any]:
@@ -245,7 +275,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.scenes > 0:
         scenes = scenes[:args.scenes]
     t0 = time.perf_counter()
-    prior = learn_prior(train, args.prior_scenes, args.voxel)
+    prior = bench_prior(args.prior, train, args.prior_scenes, args.voxel)
     if args.save_prior is not None:
         write_json(args.save_prior, prior.to_dict())
     methods = [args.method] + ([m for m in ("default", "dbscan") if m != args.method]
@@ -265,6 +295,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                               "labels": args.labels,
                               "features": args.features if args.labels == "field" else None,
                               "method": args.method, "prior": prior.source,
+                              "prior_spec": args.prior,
                               **aggregate(records[args.method])}
     if args.compare:
         other = methods[1]

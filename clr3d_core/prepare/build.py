@@ -7,8 +7,9 @@
   labels fused into its occupied voxels (:func:`clr3d_core.segment.sources.field_voxels`): the
   ``lseg`` pixel encoder's labels over the default vocabulary, or the semantic masks
   (``semantic``, the paper's "w/ Semantic" oracle);
-* **instances and rooms**: :func:`clr3d_core.segment.segment` (the size-prior default method or
-  the paper's DBSCAN); room types are inferred from their objects (:mod:`.rooms`); instance
+* **instances and rooms**: :func:`clr3d_core.segment.segment` (the size-prior default method,
+  with the shipped size prior :func:`~clr3d_core.segment.prior.default_prior`, or the paper's
+  DBSCAN); room types are inferred from their objects (:mod:`.rooms`); instance
   boxes are the voxel extents with the top face read where nothing rests on the instance
   (:mod:`.boxes`), so that labels bleeding across a contact do not lift a support's top;
 * **mesh**: the field's iso-surface where the depth frames saw a surface
@@ -53,7 +54,8 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
         metres) used when the scene has no field checkpoint yet.
     force : rebuild even when a valid cache exists (the field checkpoint is kept).
     """
-    from ..segment import METHODS, SegmentConfig, SizePrior, segment
+    from ..segment import METHODS, SegmentConfig, segment
+    from ..segment.prior import default_prior
     from ..segment.sources import field_voxels
 
     if features not in FEATURES:
@@ -69,7 +71,7 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
                       progress=progress, cancel=cancel)
     check(cancel)
     vox = ls.voxels
-    seg = segment(vox, SegmentConfig(method=method), SizePrior.typical(), cancel=cancel)
+    seg = segment(vox, SegmentConfig(method=method), default_prior(), cancel=cancel)
     node_instance = np.full(vox.n, -1, np.int64)
     for inst in seg.instances:
         node_instance[inst.nodes] = inst.id

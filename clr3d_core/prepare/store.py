@@ -5,8 +5,9 @@ The ``.npz`` holds the arrays (voxel points/labels/instances and the labelled me
 for: the field checkpoint's size and modification time (``{"checkpoint": null}`` when the scene
 has no checkpoint, e.g. a prepared scene built directly from voxels), the features (and the
 identity of their weights, :func:`~clr3d_core.features.extractors.extractor_key`), the method,
-the superpoint pooling settings of the features, the context head's weights, the fusion and
-segmentation settings (:class:`~clr3d_core.features.fusion.FusionConfig`,
+the superpoint pooling settings of the features, the context head's weights, the shipped size
+prior (:func:`~clr3d_core.segment.prior.default_prior_key`), the fusion and segmentation
+settings (:class:`~clr3d_core.features.fusion.FusionConfig`,
 :class:`~clr3d_core.segment.SegmentConfig`), the instance-box rule
 (:class:`~clr3d_core.prepare.boxes.BoxConfig`) and the format version. :func:`load_prepared`
 returns None when the files are missing, unreadable or built for another key, so a stale cache
@@ -52,12 +53,14 @@ def current_key(scene_root: str | Path, features: str, method: str) -> dict:
     from ..grounding.superpoints import superpoint_preset
     from ..options import config_key
     from ..segment import SegmentConfig
+    from ..segment.prior import default_prior_key
     from .boxes import BoxConfig
 
     ckpt = checkpoint_path(scene_root)
     field = checkpoint_key(ckpt) if ckpt.is_file() else {"checkpoint": None}
     return {**field, **extractor_key(features), "features": features, "method": method,
             "superpoints": superpoint_preset(features).key(), **default_head_key(features),
+            **default_prior_key(),
             "fusion": FusionConfig().key(), "segment": config_key(SegmentConfig()),
             "boxes": config_key(BoxConfig()), "version": FORMAT_VERSION}
 

@@ -4,20 +4,20 @@ Modules: :mod:`.structures` (``VoxelLabels`` in; ``Instance``, ``Room``, ``Floor
 ``Segmentation`` out), :mod:`.config` (``SegmentConfig``), :mod:`.dbscan` (the paper's method),
 :mod:`.instances` (both instance methods, the noise rule), :mod:`.confidence` (dropping instances
 whose learnt labels are unsure), :mod:`.prior` (per-category footprint sizes, long sides and
-heights), :mod:`.rooms` (floor-plan partition), :mod:`.segmentation` (everything in one call),
-:mod:`.sources` (labelled voxels from a scene: the field with fused labels, or the ground-truth
-mesh), :mod:`.picture` (the floor-plan image).
+heights; ``default_prior`` is the shipped one), :mod:`.rooms` (floor-plan partition),
+:mod:`.segmentation` (everything in one call), :mod:`.sources` (labelled voxels from a scene:
+the field with fused labels, or the ground-truth mesh), :mod:`.picture` (the floor-plan image).
 """
 
 from .config import METHODS, SegmentConfig
 from .instances import segment_instances, split_count
-from .prior import SizePrior, footprint_area
+from .prior import SizePrior, default_prior, footprint_area
 from .rooms import assign_rooms, floor_plan, rooms_from_plan
 from .segmentation import segment
 from .structures import FloorPlan, Instance, Room, Segmentation, VoxelLabels
 
 __all__ = [
     "FloorPlan", "Instance", "METHODS", "Room", "SegmentConfig", "Segmentation", "SizePrior",
-    "VoxelLabels", "assign_rooms", "floor_plan", "footprint_area", "rooms_from_plan", "segment",
-    "segment_instances", "split_count",
+    "VoxelLabels", "assign_rooms", "default_prior", "floor_plan", "footprint_area",
+    "rooms_from_plan", "segment", "segment_instances", "split_count",
 ]

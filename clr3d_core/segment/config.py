@@ -109,6 +109,15 @@ class SegmentConfig:
              "smallest usual single-instance footprint (grown by label_spread) cut through an "
              "object: the cluster is split into one part fewer while those parts all still fit "
              "one instance (a ring of six chairs whose footprint reads seven); 0 turns it off")
+    gap_split: bool = option(
+        True, "default method: a fragment that does not fit one instance and whose nodes fall "
+              "apart into several 26-connected pieces without link_gap's bridging, each at "
+              "least the category's smallest usual single-instance footprint "
+              "(SizePrior.least), is split along those empty gaps first (bowls packed on a "
+              "table a voxel apart, which k-means on a footprint that reads two bowls would "
+              "cut in two); each piece is then split further only when it alone does not fit "
+              "one instance, and the pieces count as whole instances, never partial fragments "
+              "that merge_gap joins again; False: k-means only")
     min_confidence: float = option(
         0.4, "default method, voxels with a label confidence only (the lseg source): instances "
              "whose nodes' mean probability of their own label is below this are dropped as not "

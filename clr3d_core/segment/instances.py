@@ -34,8 +34,14 @@ Both methods work per concept label on the nodes with that label (and density ab
   1. **Size-prior split.** DBSCAN merges instances that touch (chairs pushed together, pillows
      side by side on a bed). A cluster of footprint ``A`` that does not fit one instance (by
      area, or by its long side: two pillows end to end fill about one large pillow's area) is
-     split by k-means on its xy positions (objects that touch stand side by side, not on top of
-     each other: a cup on a table is another label) into ``k = max(2, round(A / median))`` parts
+     first cut along its empty gaps when ``cfg.gap_split`` (:func:`gap_pieces`): when its
+     nodes fall apart into several 26-connected pieces without ``cfg.link_gap``'s bridging,
+     each at least the category's smallest usual footprint, those pieces are the instances
+     (bowls packed a voxel apart on a table, whose joint footprint reads two bowls), each
+     split further by what follows only if it alone does not fit one, and none of them is a
+     partial fragment for rule 2. Otherwise it is split by k-means on its xy positions
+     (objects that touch stand side by side, not on top of each other: a cup on a table is
+     another label) into ``k = max(2, round(A / median))`` parts
      (:func:`split_count`), at most ``cfg.max_split`` — or, when the prior knows the category's
      median long side, into as many as the cluster's long side holds median sides if that is
      more (three pillows in a row read as two and a half by area). For small categories (median
@@ -176,10 +182,14 @@ def segment_instances(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
                       cancel: CancelToken | None = None) -> tuple[list[Instance], int]:
     """Instances of every object label (``labels``, default all but ``cfg.skip_labels``).
 
+    ``prior`` (built-in typical sizes if None) is re-expressed for the voxels' cell first
+    (:meth:`~clr3d_core.segment.prior.SizePrior.at_voxel`: a prior learnt at 4 cm judges a
+    2.5 cm lattice with footprints, sides and heights 1.5 cm smaller).
+
     Returns (instances with ids 0..n-1 and ``room = -1``, number of clusters dropped as noise).
     """
     cfg = SegmentConfig() if cfg is None else cfg
-    prior = SizePrior.typical() if prior is None else prior
+    prior = (SizePrior.typical() if prior is None else prior).at_voxel(voxels.voxel_size)
     names = labels if labels is not None else tuple(
         n for n in voxels.label_names if n not in cfg.skip_labels)
     ijk = voxels.ijk()
@@ -197,10 +207,11 @@ def segment_instances(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
         else:
             cluster = linked_clusters(ijk[nodes], cfg.link_gap)
             frags = [nodes[cluster == c] for c in np.unique(cluster)]
+            whole = np.zeros(voxels.n, bool)
             pieces = [p for members in frags for p in split_fragment(voxels, members, name,
-                                                                     prior, cfg)]
+                                                                     prior, cfg, whole)]
             pieces = merge_stacked(voxels, pieces, name, prior, cfg)
-            pieces = merge_fragments(voxels, pieces, name, prior, cfg)
+            pieces = merge_fragments(voxels, pieces, name, prior, cfg, whole)
             kept = [p for p in pieces if not is_noise(voxels, p, name, prior, cfg)]
             dropped += len(pieces) - len(kept)
             groups = [kept]
@@ -225,11 +236,14 @@ class _Fragment:
 
 
 def merge_fragments(voxels: VoxelLabels, frags: list[np.ndarray], name: str, prior: SizePrior,
-                    cfg: SegmentConfig) -> list[np.ndarray]:
+                    cfg: SegmentConfig, whole: np.ndarray | None = None) -> list[np.ndarray]:
     """Rule 2 of the default method (module docstring): a partial fragment of label ``name``
     joins the nearest fragment within ``cfg.merge_gap`` with which it still fits one instance.
 
-    frags : node index arrays into ``voxels``, one per fragment. Returns the merged list.
+    frags : node index arrays into ``voxels``, one per fragment. whole : (M,) bool over the
+    nodes of ``voxels``, True on the nodes of pieces a gap split made (:func:`gap_pieces`): a
+    fragment made of such nodes only is a whole instance, never partial. Returns the merged
+    list.
     """
     if len(frags) < 2 or not prior.knows(name) or cfg.merge_gap <= 0:
         return frags
@@ -247,6 +261,8 @@ def merge_fragments(voxels: VoxelLabels, frags: list[np.ndarray], name: str, pri
         for f in sorted(items, key=lambda x: x.area):
             if f.area >= part_area:
                 break
+            if whole is not None and whole[f.nodes].all():
+                continue
             near = [g for g in items if g is not f and (id(f), id(g)) not in tried
                     and np.all(g.lo - gap <= f.hi) and np.all(f.lo <= g.hi + gap)]
             if not near:
@@ -363,17 +379,36 @@ def split_layers(voxels: VoxelLabels, members: np.ndarray, name: str, prior: Siz
 
 
 def split_fragment(voxels: VoxelLabels, members: np.ndarray, name: str, prior: SizePrior,
-                   cfg: SegmentConfig) -> list[np.ndarray]:
+                   cfg: SegmentConfig, whole: np.ndarray | None = None) -> list[np.ndarray]:
     """Rules 0 and 1 of the default method (module docstring) on one fragment: its instances'
-    nodes."""
+    nodes. whole : (M,) bool over the nodes of ``voxels``, set True on the nodes of the pieces
+    of a gap split (:func:`gap_pieces`)."""
     layers = split_layers(voxels, members, name, prior, cfg)
-    if len(layers) > 1:
-        return [p for layer in layers for p in _split_xy(voxels, layer, name, prior, cfg)]
-    return _split_xy(voxels, members, name, prior, cfg)
+    return [p for layer in layers for p in _split_xy(voxels, layer, name, prior, cfg, whole)]
+
+
+def gap_pieces(voxels: VoxelLabels, members: np.ndarray, name: str, prior: SizePrior,
+               cfg: SegmentConfig) -> list[np.ndarray] | None:
+    """Rule 1's gap split (``cfg.gap_split``): the 26-connected pieces of a fragment's nodes
+    ``members`` (link_gap's bridging undone) when there are several and each covers at least
+    the category's smallest usual single footprint (:meth:`~.prior.SizePrior.least`, not
+    grown: fused labels only make a piece larger); None otherwise (one piece, or a sliver: a
+    chair leg cut off by an unseen strip is not a chair)."""
+    if not cfg.gap_split or cfg.link_gap == 0:
+        return None
+    cluster = linked_clusters(voxels.ijk()[members], 0)
+    if cluster.max(initial=0) < 1:
+        return None
+    pieces = [members[cluster == c] for c in np.unique(cluster)]
+    hole = _max_hole(name, prior)
+    least = prior.least(name)
+    if any(_measure(voxels, p, hole)[0] < least for p in pieces):
+        return None
+    return pieces
 
 
 def _split_xy(voxels: VoxelLabels, members: np.ndarray, name: str, prior: SizePrior,
-              cfg: SegmentConfig) -> list[np.ndarray]:
+              cfg: SegmentConfig, whole: np.ndarray | None = None) -> list[np.ndarray]:
     """Rule 1 of the default method (module docstring) on one fragment or layer."""
     pts = voxels.points[members]
     cell = voxels.voxel_size
@@ -383,6 +418,11 @@ def _split_xy(voxels: VoxelLabels, members: np.ndarray, name: str, prior: SizePr
     k = split_count(area, name, prior, cfg, extent, cell)
     if k <= 1 or kmax < 2:
         return [members]
+    pieces = gap_pieces(voxels, members, name, prior, cfg)
+    if pieces is not None:
+        if whole is not None:
+            whole[members] = True
+        return [p for piece in pieces for p in _split_xy(voxels, piece, name, prior, cfg)]
     ring = cfg.label_spread * cell
     big = cfg.split_margin * grown_area(prior.big(name), prior.longest.get(name), ring)
     small = prior.median[name] < cfg.small_cells * cell * cell

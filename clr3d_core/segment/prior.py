@@ -13,17 +13,41 @@ many instances each size came from and the pooled spread of sizes, so that a cat
 or twice is not split the moment an instance is a little larger (:meth:`SizePrior.big`), and,
 when heights were measured, the tallest usual instance (:meth:`SizePrior.tall`): what tells a
 floor lamp seen as a base and a shade from two objects on two shelves of a bookcase.
+
+Sizes depend on the lattice they were measured on: a footprint covers the cells its voxels fall
+in, so an instance L x W metres measures about (L + c)(W + c) on cells of side c, and its long
+side and height about one cell more than the object's. A prior records that cell
+(``SizePrior.voxel``) and :meth:`SizePrior.at_voxel` re-expresses it for another lattice: a prior
+learnt at 4 cm and applied to a 2.5 cm field has every footprint shrunk by 1.5 cm across each
+dimension (a 0.25 m² chair footprint measured as 0.54 x 0.54 m becomes 0.525 x 0.525 m) and its
+long sides and heights 1.5 cm shorter; without that, every object would look a little smaller
+than the prior expects and touching pairs would be split less often. :func:`segment
+<clr3d_core.segment.segment>` applies it to the voxels' own cell.
+
+The product's default is the prior shipped in ``assets/models/size_prior.json``
+(:func:`default_prior`, made by ``clr3d train size-prior`` from the ground truth of generated
+training scenes), the typical sizes only when that file is missing; :func:`default_prior_key`
+is its identity in cache keys.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
-from dataclasses import dataclass, field
+import logging
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+
+log = logging.getLogger(__name__)
+
+PRIOR_NAME = "size_prior.json"
+"""File name of the shipped prior under ``assets/models/``."""
+PRIOR_ENV = "CLR3D_SIZE_PRIOR"
+"""Environment variable naming another file to use as the shipped prior."""
 
 # Typical footprint (square metres) of one instance: (median, largest usual). Common-sense sizes
 # of furniture and household objects, used when no prior was learnt.
@@ -42,6 +66,16 @@ TYPICAL_FOOTPRINT_M2: dict[str, tuple[float, float]] = {
 FEW = 5
 """Categories measured fewer times than this get their largest usual size from the pooled
 spread of the others (:meth:`SizePrior.big`)."""
+
+TAIL = 0.02
+"""Share of the measured instances a learnt prior's largest usual footprint leaves above it
+(:meth:`SizePrior.from_instances`): the maximum of hundreds of
+instances is set by the rarest one (the largest of the 470 books of the shipped prior's
+scenes, 0.038 m², is 1.14 times their 98th percentile), and a largest size that high lets a
+cluster of two or three small objects pass as one; of a few dozen instances it is close to the
+maximum. Long sides and heights keep their maximum: they come in whole cells, a handful of
+values, so a quantile would fall between two of them, below the long side many instances
+have."""
 
 
 def footprint_cells(points: np.ndarray, cell: float, max_hole: float | None = None
@@ -97,11 +131,13 @@ def cells_extent(cells: np.ndarray, cell: float) -> float:
 def grown_area(area: float, long_side: float | None, ring: float) -> float:
     """Area, m², of a footprint of ``area`` m² grown by ``ring`` metres on every side, modelled as
     a rectangle with long side ``long_side`` (m; a square when None or shorter than the square's
-    side): ``(long + 2 ring) (area / long + 2 ring)``."""
-    if ring <= 0 or area <= 0:
+    side): ``(long + 2 ring) (area / long + 2 ring)``. A negative ``ring`` shrinks it (each side
+    kept at least a quarter of its length)."""
+    if ring == 0 or area <= 0:
         return area
     long = max(long_side or 0.0, float(np.sqrt(area)))
-    return (long + 2.0 * ring) * (area / long + 2.0 * ring)
+    short = area / long
+    return max(long + 2.0 * ring, long / 4.0) * max(short + 2.0 * ring, short / 4.0)
 
 
 def vertical_extent(points: np.ndarray, cell: float) -> float:
@@ -127,11 +163,13 @@ class SizePrior:
     empty for the typical prior and for priors saved before heights were measured: the rules
     that need a height are then off for that category); ``side``: the median long side of a
     footprint, metres (how many instances stand in a row, :func:`~.instances.split_count`;
-    empty likewise).
+    empty likewise); ``voxel``: the lattice cell, metres, the sizes were measured on (None:
+    unknown, as for the typical prior; see :meth:`at_voxel`).
 
-    Learnt from measurements, ``largest`` is the largest single-instance footprint seen: a
-    cluster no larger than that (times a margin) is never split, so categories whose sizes vary
-    a lot (plants, sofas) are split only when a cluster is bigger than any instance seen.
+    Learnt from measurements, ``largest`` is the largest usual single-instance footprint seen
+    (all but the :data:`TAIL` share of the instances are no larger): a cluster no larger than
+    that (times a margin) is never split, so categories whose sizes vary a lot (plants, sofas)
+    are split only when a cluster is bigger than nearly every instance seen.
     """
 
     median: dict[str, float] = field(default_factory=dict)
@@ -143,6 +181,35 @@ class SizePrior:
     spread: float = 1.0
     tallest: dict[str, float] = field(default_factory=dict)
     side: dict[str, float] = field(default_factory=dict)
+    voxel: float | None = None
+
+    def at_voxel(self, cell: float) -> "SizePrior":
+        """This prior as it would have been measured on a lattice of ``cell`` metres.
+
+        A footprint measured on cells of side ``c`` is about one cell wider and longer than the
+        object (:func:`footprint_cells` covers every cell a voxel falls in, plus
+        :func:`cells_extent`'s one cell), so moving from ``self.voxel`` to ``cell`` adds
+        ``d = cell - voxel`` to every long side, median side and height and grows each area by
+        ``d / 2`` on every side (:func:`grown_area`, a rectangle with the category's median or
+        longest side; negative ``d`` shrinks). Returns ``self`` when ``voxel`` is None (the
+        typical prior: common-sense sizes, no lattice) or equals ``cell``.
+        """
+        if cell <= 0:
+            raise InputError(f"a lattice cell must be positive, got {cell}")
+        if self.voxel is None or abs(cell - self.voxel) < 1e-9:
+            return self
+        d = cell - self.voxel
+
+        def areas(values: dict[str, float], sides: dict[str, float]) -> dict[str, float]:
+            return {k: grown_area(v, sides.get(k), d / 2.0) for k, v in values.items()}
+
+        def lengths(values: dict[str, float]) -> dict[str, float]:
+            return {k: max(v + d, v / 4.0) for k, v in values.items()}
+
+        return replace(self, median=areas(self.median, self.side),
+                       largest=areas(self.largest, self.longest),
+                       smallest=areas(self.smallest, {}), longest=lengths(self.longest),
+                       tallest=lengths(self.tallest), side=lengths(self.side), voxel=cell)
 
     def big(self, label: str) -> float:
         """The largest usual single footprint of ``label``, m²: the largest seen, but for a
@@ -196,12 +263,18 @@ class SizePrior:
     def from_instances(footprints: dict[str, list[float]], source: str = "learnt",
                        fallback: "SizePrior | None" = None,
                        extents: dict[str, list[float]] | None = None,
-                       heights: dict[str, list[float]] | None = None) -> "SizePrior":
+                       heights: dict[str, list[float]] | None = None,
+                       voxel: float | None = None) -> "SizePrior":
         """A prior from measured single-instance footprints per label (m²): the median, the
         largest and the smallest, from their long sides (``extents``, metres) the largest and
         the median, and from their heights (``heights``, metres, :func:`vertical_extent`) the
         largest; labels with no measurement keep ``fallback``'s values (the typical prior by
-        default)."""
+        default). ``voxel``: the lattice cell, metres, they were measured on.
+
+        The largest area is the ``1 - TAIL`` quantile (:data:`TAIL`, linear interpolation;
+        nearly the maximum for fewer than ``1 / TAIL`` instances), the smallest the minimum,
+        the longest side and the tallest height the maxima.
+        """
         fb = SizePrior.typical() if fallback is None else fallback
         median, largest, smallest = dict(fb.median), dict(fb.largest), dict(fb.smallest)
         longest, counts, tallest = dict(fb.longest), dict(fb.counts), dict(fb.tallest)
@@ -211,7 +284,7 @@ class SizePrior:
             a = np.asarray([x for x in areas if x > 0], np.float64)
             if len(a):
                 median[label] = float(np.median(a))
-                largest[label] = float(a.max())
+                largest[label] = _upper(a)
                 smallest[label] = float(a.min())
                 counts[label] = int(len(a))
                 if len(a) >= FEW:
@@ -219,15 +292,15 @@ class SizePrior:
         for label, sides in (extents or {}).items():
             e = [x for x in sides if x > 0]
             if e and label in median:
-                longest[label] = float(max(e))
+                longest[label] = _upper(e)
                 side[label] = float(np.median(e))
         for label, hs in (heights or {}).items():
             h = [x for x in hs if x > 0]
             if h and label in median:
-                tallest[label] = float(max(h))
+                tallest[label] = _upper(h)
         spread = float(np.median(ratios)) if ratios else fb.spread
         return SizePrior(median, largest, source, smallest, longest, counts, spread, tallest,
-                         side)
+                         side, voxel)
 
     def knows(self, label: str) -> bool:
         return label in self.median
@@ -236,7 +309,7 @@ class SizePrior:
         return {"source": self.source, "median": self.median, "largest": self.largest,
                 "smallest": self.smallest, "longest": self.longest, "counts": self.counts,
                 "spread": self.spread, "tallest": self.tallest,
-                "side": self.side}
+                "side": self.side, "voxel": self.voxel}
 
     @staticmethod
     def from_dict(d: dict, path: str | Path | None = None) -> "SizePrior":
@@ -249,6 +322,7 @@ class SizePrior:
             spread = float(d.get("spread", 1.0))
             tall = {str(k): float(v) for k, v in d.get("tallest", {}).items()}
             side = {str(k): float(v) for k, v in d.get("side", {}).items()}
+            voxel = None if d.get("voxel") is None else float(d["voxel"])
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise InputError(f"not a size prior ({exc}); expected {{'median': {{label: m2}}, "
                              f"'largest': {{label: m2}}}}", path) from exc
@@ -257,11 +331,11 @@ class SizePrior:
                 or any(v <= 0 for v in (*med.values(), *big.values(), *small.values(),
                                         *long.values(), *counts.values(), *tall.values(),
                                         *side.values())) \
-                or spread < 1.0:
+                or spread < 1.0 or (voxel is not None and not voxel > 0):
             raise InputError("a size prior needs positive 'median' and 'largest' areas for the "
-                             "same labels (and counts > 0, spread >= 1)", path)
+                             "same labels (and counts > 0, spread >= 1, voxel > 0)", path)
         return SizePrior(med, big, str(d.get("source", "file")), small, long, counts, spread,
-                         tall, side)
+                         tall, side, voxel)
 
     @staticmethod
     def load(path: str | Path) -> "SizePrior":
@@ -271,3 +345,41 @@ class SizePrior:
         except (OSError, ValueError) as exc:
             raise InputError(f"cannot read the size prior ({exc})", path) from exc
         return SizePrior.from_dict(d, path)
+
+
+def _upper(values) -> float:
+    """The largest usual one of ``values``: their ``1 - TAIL`` quantile (see :data:`TAIL`)."""
+    return float(np.quantile(np.asarray(values, np.float64), 1.0 - TAIL, method="higher"))
+
+
+def shipped_prior_path() -> Path:
+    """The shipped prior ``assets/models/size_prior.json`` (``$CLR3D_SIZE_PRIOR`` when set;
+    found like the shipped weights, :func:`~clr3d_core.features.lseg.shipped_weights_path`)."""
+    from ..features.lseg import shipped_weights_path
+
+    return shipped_weights_path(PRIOR_NAME, PRIOR_ENV)
+
+
+def default_prior() -> SizePrior:
+    """The prior the product segments with: the shipped one (:func:`shipped_prior_path`) when
+    the file exists, else :meth:`SizePrior.typical` (logged: the rules that need learnt heights
+    and long sides are then off). An unreadable shipped file raises InputError naming it."""
+    path = shipped_prior_path()
+    if not path.is_file():
+        log.info("no shipped size prior at %s; segmenting with the built-in typical sizes "
+                 "(no heights or long sides)", path)
+        return SizePrior.typical()
+    return SizePrior.load(path)
+
+
+def prior_digest(path: str | Path) -> str:
+    """First 16 hex digits of the SHA-256 of a prior file (for cache keys)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def default_prior_key() -> dict:
+    """``{"size_prior": digest}`` of the prior file :func:`default_prior` reads, for the keys of
+    caches built with it; ``{}`` when the typical prior applies (so caches made before a prior
+    was shipped, all with the typical sizes, stay valid)."""
+    path = shipped_prior_path()
+    return {"size_prior": prior_digest(path)} if path.is_file() else {}

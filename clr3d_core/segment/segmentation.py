@@ -19,7 +19,9 @@ def segment(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
     ----------
     voxels : labelled voxel nodes (world frame, one lattice; see :class:`VoxelLabels`).
     cfg : the :class:`SegmentConfig` (method, DBSCAN parameters, noise rule, room partition).
-    prior : per-category footprint sizes for the default method (built-in typical sizes if None).
+    prior : per-category footprint sizes for the default method (built-in typical sizes if None;
+        the product passes :func:`~clr3d_core.segment.prior.default_prior`, the shipped one),
+        re-expressed for the voxels' cell (:meth:`~clr3d_core.segment.prior.SizePrior.at_voxel`).
         Where the voxels carry a label confidence, the default method then drops instances
         below ``cfg.min_confidence`` but the most confident one of each label
         (:func:`~clr3d_core.segment.confidence.drop_unsure`).
