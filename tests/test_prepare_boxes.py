@@ -138,7 +138,8 @@ def _prepared_from_voxels(tmp_path, points, inst, labels, cfg):
 
 
 def test_asking_what_is_on_the_table_finds_the_cup_despite_the_bleed(tmp_path):
-    from clr3d_core.prepare import PreparedView, ask
+    from clr3d_core.prepare import PreparedView
+    from clr3d_core.prepare.ask import ask_view
     from features_text_model import HashTextEncoder
 
     points, inst = _table_with_cup(bleed=True)
@@ -147,7 +148,9 @@ def test_asking_what_is_on_the_table_finds_the_cup_despite_the_bleed(tmp_path):
     for name, cfg in (("plain", BoxConfig(trim_top=False)), ("default", BoxConfig())):
         p = _prepared_from_voxels(tmp_path, points, inst, labels, cfg)
         view = PreparedView(p, embed=HashTextEncoder().encode)
-        answers[name] = (ask(p, "What is on top of the table?", view=view).answer,
-                         ask(p, "How many objects are on top of the table?", view=view).answer)
+        # presupposition off: the relation itself must hold ("the object on top" otherwise
+        # falls back to the best-scoring candidate, the cup, whatever the boxes say)
+        answers[name] = tuple(ask_view(view, q, presume=False).answer for q in (
+            "What is on top of the table?", "How many objects are on top of the table?"))
     assert answers["default"] == ("cup", "1")
     assert answers["plain"] == ("unknown", "0")  # what the voxel extent answered

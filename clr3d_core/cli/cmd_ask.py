@@ -55,6 +55,8 @@ def _describe(r: dict[str, Any]) -> str:
             shown = ", ".join(f"{label} {i}" for i, label in zip(a["highlight"],
                                                                  a["highlight_labels"]))
             lines.append(f"   about: {shown}")
+        for i, concept in a["presumed"]:
+            lines.append(f"   (no {concept} was found: object {i} is the most {concept}-like)")
         lines.append(f"   program: {a['program_text']}  ({a['ms']:.1f} ms)")
     return "\n".join(lines)
 

@@ -13,7 +13,11 @@ Rows (methods) and what they see:
   (``scene.json``): oracle instances, so what is left to fail is the parser and the relations.
 
 Columns: accuracy (percent) per family — concept, counting, relation, comparison — and overall.
-An answer of "unknown" (the program needs an object the scene lacks) counts as wrong. The
+An answer of "unknown" (the program needs an object the scene lacks) counts as wrong. On scenes
+prepared with ``lseg`` labels, "the X" when no instance was labelled X is the instance most like
+one (presupposition, :mod:`clr3d_core.reason.executor`; on the test splits of three generated
+datasets, before the shipped size prior, 55 of 79 such answers became real ones: 28 more
+right, none fewer). The
 questions are the dataset's balanced ``questions.json`` (or ``questions_unseen.json``, whose
 test concepts are replaced by synonyms) filtered to the split.
 """

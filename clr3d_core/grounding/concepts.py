@@ -223,6 +223,13 @@ class Grounder:
         lab[~self._nonzero] = -1
         return self._per_voxel(lab)
 
+    def label_probabilities(self) -> np.ndarray:
+        """(M, K) float32 softmax probability of every vocabulary label at each voxel (rows of
+        zeros where the feature is zero)."""
+        probs = (self._exp / self._exp_total[:, None]).astype(np.float32)
+        probs[~self._nonzero] = 0.0
+        return self._per_voxel(probs)
+
     def label_confidence(self) -> np.ndarray:
         """(M,) float32 softmax probability of each voxel's :meth:`label_voxels` label over the
         vocabulary, in [1/K, 1] (0 where the feature is zero)."""

@@ -33,6 +33,8 @@ class Answer:
     answer : one word (yes/no, a number, a concept) or "unknown" (see ``error``).
     highlight : instance ids the answer is about; rooms : room ids.
     trace : every executed step; ms : parse + execute time, milliseconds.
+    presumed : (instance id, concept) for each object taken to be "the <concept>" because no
+        instance of that concept was found (presupposition, :mod:`clr3d_core.reason.executor`).
     """
 
     question: str
@@ -43,31 +45,36 @@ class Answer:
     trace: tuple[TraceStep, ...]
     ms: float
     error: str = ""
+    presumed: tuple[tuple[int, str], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {"question": self.question, "answer": self.answer,
                 "program": self.program.to_dict(), "program_text": self.program.to_text(),
                 "highlight": list(self.highlight), "rooms": list(self.rooms),
                 "trace": [t.to_dict() for t in self.trace], "ms": round(self.ms, 3),
-                "error": self.error}
+                "error": self.error, "presumed": [list(p) for p in self.presumed]}
 
 
 def ask_view(view: SceneView, question: str, parser: str = "grammar",
-             relations: str = "geometric", definite: str = "largest") -> Answer:
+             relations: str = "geometric", definite: str = "largest",
+             presume: bool = True) -> Answer:
     """Answer ``question`` on any scene view (a prepared scene's or a ground-truth one).
 
     ``definite`` is the executor's rule for "the X" when several X were found (see
     :mod:`clr3d_core.reason.executor`): by default the largest, since a perceived scene may hold
-    a stray fragment labelled X beside the real one; "strict" answers such questions unknown."""
+    a stray fragment labelled X beside the real one; "strict" answers such questions unknown.
+    ``presume``: "the X" when no X was found is the object most like one (presupposition; the
+    trace says so), since a question about the cup asserts there is one; False answers such
+    questions unknown."""
     start = time.perf_counter()
     program = get_parser(parser)(question)
     try:
-        res = execute(program, view, relations, definite=definite)
+        res = execute(program, view, relations, definite=definite, presume=presume)
     except ExecutionError as exc:
         return Answer(question, UNKNOWN, program, (), (), (),
                       (time.perf_counter() - start) * 1e3, str(exc))
     return Answer(question, res.answer, program, res.highlight, res.rooms, res.trace,
-                  (time.perf_counter() - start) * 1e3)
+                  (time.perf_counter() - start) * 1e3, presumed=res.presumed)
 
 
 def answer_questions(view: SceneView, questions: Sequence[str], parser: str = "grammar",

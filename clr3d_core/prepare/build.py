@@ -12,6 +12,7 @@
   DBSCAN); room types are inferred from their objects (:mod:`.rooms`); instance
   boxes are the voxel extents with the top face read where nothing rests on the instance
   (:mod:`.boxes`), so that labels bleeding across a contact do not lift a support's top;
+  with ``lseg`` labels, each instance's likeness to every label (:mod:`.likeness`);
 * **mesh**: the field's iso-surface where the depth frames saw a surface
   (:func:`clr3d_core.field.extract_mesh` with the seen mask), each vertex given the concept,
   instance and room of the nearest labelled voxel within ``1.5`` voxels (a vertex farther from
@@ -28,6 +29,7 @@ from ..errors import InputError
 from ..jobs import CancelToken, Progress, check
 from ..reason.sceneview import Instance, Room
 from .boxes import instance_boxes
+from .likeness import lseg_likeness
 from .rooms import GENERIC_ROOM, infer_room_type
 from .store import FEATURES, load_prepared, save_prepared
 from .structures import LabelledMesh, PreparedScene
@@ -87,9 +89,11 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     notes = (*ls.notes, f"{len(instances)} instances ({method}), {len(rooms)} rooms "
                         f"({', '.join(r.type for r in rooms) or 'none'}), mesh of "
                         f"{mesh.n_faces} faces")
+    likeness = (lseg_likeness(scene, vox.points, vox.label_names, node_instance,
+                              len(instances)) if features == "lseg" else None)
     prepared = PreparedScene(scene.root, features, method, vox.points, vox.voxel_size,
                              vox.labels, vox.label_names, node_instance, instances, rooms, mesh,
-                             notes)
+                             notes, likeness)
     save_prepared(prepared)
     log.info("prepared %s: %s", scene.root, notes[-1])
     return prepared

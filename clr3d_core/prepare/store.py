@@ -1,6 +1,7 @@
 """The prepared-scene cache: ``SCENE/.clr3d/prepared/<features>/prepared.npz`` + ``.json``.
 
-The ``.npz`` holds the arrays (voxel points/labels/instances and the labelled mesh), the
+The ``.npz`` holds the arrays (voxel points/labels/instances, the labelled mesh and, for
+``lseg`` labels, the instances' likeness to each label), the
 ``.json`` the tables (label names, instances, rooms, notes) and the *key* the result was built
 for: the field checkpoint's size and modification time (``{"checkpoint": null}`` when the scene
 has no checkpoint, e.g. a prepared scene built directly from voxels), the features (and the
@@ -30,7 +31,7 @@ from .structures import LabelledMesh, PreparedScene
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 3  # 3: instance boxes from prepare.boxes (contact-trimmed top)
+FORMAT_VERSION = 4  # 3: instance boxes from prepare.boxes (contact-trimmed top); 4: likeness
 FEATURES = ("lseg", "semantic")
 _ARRAYS = ("points", "labels", "node_instance", "mesh_vertices", "mesh_faces", "mesh_colors",
            "mesh_concept", "mesh_instance", "mesh_room")
@@ -72,7 +73,9 @@ def save_prepared(prepared: PreparedScene) -> Path:
     write_npz(folder / "prepared.npz", points=prepared.points, labels=prepared.labels,
               node_instance=prepared.node_instance, mesh_vertices=m.vertices,
               mesh_faces=m.faces, mesh_colors=m.colors, mesh_concept=m.concept,
-              mesh_instance=m.instance, mesh_room=m.room)
+              mesh_instance=m.instance, mesh_room=m.room,
+              **({} if prepared.instance_likeness is None
+                 else {"instance_likeness": prepared.instance_likeness}))
     table = {
         "key": current_key(prepared.root, prepared.features, prepared.method),
         "voxel_size": prepared.voxel_size,
@@ -108,6 +111,8 @@ def load_prepared(scene_root: str | Path, features: str = "lseg",
             return None
         with np.load(arrays_path, allow_pickle=False) as z:
             arr = {name: z[name] for name in _ARRAYS}
+            if "instance_likeness" in z.files:
+                arr["instance_likeness"] = z["instance_likeness"].astype(np.float32)
         return _from_tables(Path(scene_root), features, key["method"], table, arr)
     except (OSError, ValueError, KeyError, TypeError, InputError) as exc:
         log.warning("ignoring an unreadable prepared cache %s (%s)", folder, exc)
@@ -136,4 +141,4 @@ def _from_tables(root: Path, features: str, method: str, table: dict, arr: dict
     return PreparedScene(root, features, method, points, float(table["voxel_size"]),
                          arr["labels"].astype(np.int64), tuple(table["label_names"]),
                          node_instance, tuple(instances), rooms, mesh,
-                         tuple(table.get("notes", ())))
+                         tuple(table.get("notes", ())), arr.get("instance_likeness"))

@@ -78,6 +78,8 @@ class PreparedScene:
     rooms : the rooms (ids 0..r-1; ``type`` is inferred from the objects in them, or "room").
     mesh : the labelled surface mesh.
     notes : what was done or reused to get here, for people.
+    instance_likeness : (n, K) float32, row ``i`` how much instance ``i`` looks like each of
+        ``label_names`` (:mod:`clr3d_core.prepare.likeness`), or None (labels read from masks).
     """
 
     root: Path
@@ -92,6 +94,13 @@ class PreparedScene:
     rooms: tuple[Room, ...]
     mesh: LabelledMesh
     notes: tuple[str, ...] = ()
+    instance_likeness: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        like = self.instance_likeness
+        if like is not None and np.shape(like) != (len(self.instances), len(self.label_names)):
+            raise InputError(f"instance likeness must be ({len(self.instances)}, "
+                             f"{len(self.label_names)}), got {np.shape(like)}")
 
     def instance(self, instance_id: int) -> Instance:
         """The instance with ``instance_id``; :class:`InputError` when there is none."""

@@ -9,6 +9,10 @@ outside the vocabulary, such as a synonym never seen in training
 provided the similarity is at least ``min_similarity``. A word inside the vocabulary names only
 itself, so "chair" never matches an armchair. Room types are matched the same way against the
 room types of the generator.
+
+:meth:`PreparedView.likeness` is how much an instance looks like the label a word names (its
+mean probability of that label, :mod:`clr3d_core.prepare.likeness`): what the executor resolves
+"the <concept>" with when no instance carries the label (presupposition).
 """
 
 from __future__ import annotations
@@ -44,6 +48,10 @@ class PreparedView:
             *prepared.label_names, *default_vocabulary())))
         self._room_types = tuple(dict.fromkeys((*ROOM_TYPES, *(r.type for r in prepared.rooms))))
         self.named_label = lru_cache(maxsize=4096)(self._named_label)
+        like = prepared.instance_likeness
+        self._likeness = None if like is None else {
+            inst.id: row for inst, row in zip(prepared.instances, np.asarray(like, np.float32))}
+        self._column = {normalize_concept(n): k for k, n in enumerate(prepared.label_names)}
         self.named_room_type = lru_cache(maxsize=256)(self._named_room_type)
 
     def instances(self) -> Sequence[Instance]:
@@ -71,6 +79,14 @@ class PreparedView:
     def matches(self, instance: Instance, concept: str) -> bool:
         label = self.named_label(concept)
         return label is not None and normalize_concept(instance.label) == label
+
+    def likeness(self, instance: Instance, concept: str) -> float:
+        """Mean probability, over the instance's voxels, of the label ``concept`` names (0 when
+        it names none, or the scene's labels carry no probabilities)."""
+        label = self.named_label(concept)
+        if self._likeness is None or label not in self._column or instance.id not in self._likeness:
+            return 0.0
+        return float(self._likeness[instance.id][self._column[label]])
 
     def room_matches(self, room: Room, room_type: str) -> bool:
         word = normalize_concept(room_type)

@@ -18,6 +18,19 @@ answers are unambiguous under the definitions.
 volume; ties go to the lower id), for perceived scenes where a stray fragment of another label
 must not make every question about the one real dresser unanswerable. No match is an error in
 both modes.
+
+**Presupposition** (``presume=True``, for perceived scenes). A definite description presupposes
+that its object exists: "the cup" in "what is left of the cup?" asserts there is a cup. When a
+perceived scene has none (its voxels were grounded to another label, or merged into a
+neighbour's instance), GET_INSTANCE then takes the instance most likely to be it instead of
+giving up: for FILTER(concept), the candidate whose voxels the view finds the most concept-like
+(``view.likeness``, e.g. a prepared scene's mean concept probability over the instance's voxels);
+for a relation ("the chair close to the table" when no chair is close enough), the candidate with
+the highest relation score, when it misses by at most :data:`NEAR_MISS_M` (metric back-ends).
+The presumed object answers QUERY[category] with the concept the question gave it, and its trace
+step says what was presumed. Sets that are counted or tested for existence are never presumed:
+"is there a cup?" still answers no. Without ``likeness`` (ground-truth scene graphs) nothing is
+presumed from a concept.
 """
 
 from __future__ import annotations
@@ -35,6 +48,11 @@ from .sceneview import Instance, Room, SceneView, normalize_concept
 
 
 DEFINITE_MODES = ("strict", "largest")
+NEAR_MISS_M = 0.15
+"""Presupposition of a relation ("the X close to the Y" when no X is close enough) takes the
+best candidate only when it misses the relation's threshold by at most this (metres, metric
+back-ends; the decimetre scale of close/far), so that a question about "what is on top of the
+chair" does not name an object across the room."""
 
 
 class ExecutionError(Clr3dError):
@@ -68,6 +86,8 @@ class ExecutionResult:
     """answer: one word ("yes"/"no", a number, a concept); highlight: instance ids; rooms: ids.
 
     margin: the smallest decision margin met (metres; inf when no metric decision was made).
+    presumed: (instance id, concept) for each object a definite description was presumed to
+    mean because no instance of its concept was found (see the module docstring).
     """
 
     answer: str
@@ -75,10 +95,12 @@ class ExecutionResult:
     highlight: tuple[int, ...]
     rooms: tuple[int, ...]
     margin: float = math.inf
+    presumed: tuple[tuple[int, str], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {"answer": self.answer, "highlight": list(self.highlight),
-                "rooms": list(self.rooms), "trace": [t.to_dict() for t in self.trace]}
+                "rooms": list(self.rooms), "trace": [t.to_dict() for t in self.trace],
+                "presumed": [list(p) for p in self.presumed]}
 
 
 class ExecutionContext:
@@ -86,11 +108,14 @@ class ExecutionContext:
 
     def __init__(self, view: SceneView, backend: RelationBackend,
                  require_margin: "float | Mapping[str, float] | None",
-                 definite: str = "strict") -> None:
+                 definite: str = "strict", presume: bool = False) -> None:
         if definite not in DEFINITE_MODES:
             raise ValueError(f"definite must be one of {DEFINITE_MODES}, not {definite!r}")
         self.view = view
         self.definite = definite
+        self.presume = presume
+        # instance id -> what a definite description presumed it to be (see the module doc)
+        self.presumed: dict[int, str] = {}
         self.backend = backend
         self.require_margin = require_margin
         self.margin = math.inf
@@ -100,6 +125,7 @@ class ExecutionContext:
         self.all_rooms = tuple(sorted(self._rooms))
         self._match_cache: dict[tuple[int, str], bool] = {}
         self.input_types: tuple[str, ...] = ()
+        self.input_outputs: tuple[Output, ...] = ()
 
     def error(self, message: str) -> ExecutionError:
         return ExecutionError(message)
@@ -132,6 +158,37 @@ class ExecutionContext:
 
     def size(self, i: int) -> float:
         return box_size(self._inst[i])
+
+    def category(self, i: int) -> str:
+        """What QUERY[category] answers for instance ``i``: its label, or the concept a
+        definite description presumed it to be."""
+        return self.presumed.get(i, self._inst[i].label)
+
+    def most_like(self, concept: str, pool: tuple[int, ...]) -> int:
+        """The member of ``pool`` the view finds the most like ``concept`` (presupposition of
+        "the <concept>" when none matches); an ExecutionError when the view cannot tell."""
+        likeness = getattr(self.view, "likeness", None)
+        scored = [] if likeness is None else [
+            (float(likeness(self._inst[i], normalize_concept(concept))), -i) for i in pool]
+        scored = [s for s in scored if s[0] > 0.0]
+        if not scored:
+            raise ExecutionError(f"the question refers to one {concept}, but the scene has none")
+        best = -max(scored)[1]
+        self.presumed[best] = normalize_concept(concept)
+        return best
+
+    def nearest_related(self, relation: str, pool: tuple[int, ...],
+                        anchors: tuple[int, ...]) -> int:
+        """The member of ``pool`` (anchors excluded) with the highest ``relation`` score, when
+        none is in the relation (presupposition of "the X <relation> the Y")."""
+        anchor_inst = tuple(self._inst[a] for a in anchors)
+        scored = [(float(self.backend.score(relation, self._inst[i], anchor_inst)), -i)
+                  for i in pool if i not in anchors] if self.backend.metric else []
+        best = max(scored, default=(-math.inf, 0))
+        if best[0] < -NEAR_MISS_M:
+            raise ExecutionError(f"the question refers to one object {relation.replace('_', ' ')}"
+                                 f" the anchor, but none is")
+        return -best[1]
 
     def note_margin(self, margin: float, relation: str = "default") -> None:
         """Record a decision margin (metres); enforce ``require_margin`` when set."""
@@ -186,7 +243,11 @@ def _summary(kind: str, value: Any, ctx: ExecutionContext) -> tuple[Any, str]:
         labels = [ctx.instance(i).label for i in value]
         return list(value), f"{len(value)} object(s)" + (f": {', '.join(labels)}" if labels else "")
     if kind == "object":
-        return value, f"object {value} ({ctx.instance(value).label})"
+        label = ctx.instance(value).label
+        if value in ctx.presumed:
+            return value, (f"object {value} ({label}), taken as the {ctx.presumed[value]}: none "
+                           f"was found, and it is the most {ctx.presumed[value]}-like")
+        return value, f"object {value} ({label})"
     if kind == "rooms":
         return list(value), f"{len(value)} room(s)" + (
             f": {', '.join(ctx.room(r).type for r in value)}" if value else "")
@@ -204,7 +265,7 @@ def answer_text(kind: str, value: Any) -> str:
 
 def execute(program: Program, view: SceneView, relations: "str | RelationBackend" = "geometric",
             require_margin: "float | Mapping[str, float] | None" = None,
-            definite: str = "strict") -> ExecutionResult:
+            definite: str = "strict", presume: bool = False) -> ExecutionResult:
     """Run ``program`` on ``view``.
 
     Parameters
@@ -215,6 +276,8 @@ def execute(program: Program, view: SceneView, relations: "str | RelationBackend
     require_margin : see the module docstring (ambiguity control); None disables it.
     definite : "strict" or "largest", what GET_INSTANCE does when several objects match (see
         the module docstring).
+    presume : whether GET_INSTANCE of an empty set takes the object the description most
+        likely means (presupposition, see the module docstring); off for ground truth.
 
     Raises
     ------
@@ -222,11 +285,13 @@ def execute(program: Program, view: SceneView, relations: "str | RelationBackend
         meant); AmbiguousError with ``require_margin``.
     """
     types = program.validate()
-    ctx = ExecutionContext(view, get_relation_backend(relations), require_margin, definite)
+    ctx = ExecutionContext(view, get_relation_backend(relations), require_margin, definite,
+                           presume)
     outs: list[Output] = []
     trace: list[TraceStep] = []
     for i, step in enumerate(program.steps):
         ctx.input_types = tuple(types[j] for j in step.inputs)
+        ctx.input_outputs = tuple(outs[j] for j in step.inputs)
         out = OPERATORS[step.op].fn(ctx, tuple(outs[j].value for j in step.inputs), step.args)
         outs.append(out)
         value, summary = _summary(types[i], out.value, ctx)
@@ -252,4 +317,5 @@ def execute(program: Program, view: SceneView, relations: "str | RelationBackend
 
     collect(len(outs) - 1)
     return ExecutionResult(answer_text(types[-1], outs[-1].value), tuple(trace),
-                           tuple(sorted(objects)), tuple(sorted(rooms)), ctx.margin)
+                           tuple(sorted(objects)), tuple(sorted(rooms)), ctx.margin,
+                           tuple(sorted(ctx.presumed.items())))

@@ -39,11 +39,18 @@ ROOM_MODES = ("has", "lacks", "type")
 
 @dataclass(frozen=True)
 class Output:
-    """A step's value plus, optionally, the instance and room ids it is about (to highlight)."""
+    """A step's value plus, optionally, the instance and room ids it is about (to highlight).
+
+    presumed : for an empty set of objects that a definite description may be made of ("the
+        cup" when FILTER found no cup), a function returning the one instance the description
+        is then taken to mean (:meth:`~clr3d_core.reason.executor.ExecutionContext.presume`):
+        FILTER's most concept-like candidate, RELATION's best-scoring one. None otherwise.
+    """
 
     value: Any
     objects: tuple[int, ...] | None = None
     rooms: tuple[int, ...] | None = None
+    presumed: Callable[[], int] | None = None
 
 
 @dataclass(frozen=True)
@@ -99,17 +106,21 @@ def _anchors(args: tuple[str, ...]) -> tuple[str, ...]:
 
 def _filter(ctx, inputs, args):
     pool = inputs[0] if inputs else ctx.all_objects
-    return Output(tuple(i for i in pool if ctx.matches(i, args[0])))
+    hits = tuple(i for i in pool if ctx.matches(i, args[0]))
+    return Output(hits, presumed=None if hits else (lambda: ctx.most_like(args[0], pool)))
 
 
 def _get_instance(ctx, inputs, args):
+    source = ctx.input_outputs[0] if ctx.input_outputs else None
+    if not inputs[0] and ctx.presume and source is not None and source.presumed is not None:
+        return Output(source.presumed())
     return Output(ctx.single(inputs[0]))
 
 
 def _query(ctx, inputs, args):
     inst = ctx.instance(inputs[0])
     if args[0] == "category":
-        return Output(inst.label, (inst.id,))
+        return Output(ctx.category(inst.id), (inst.id,))
     room = ctx.room(inst.room)
     return Output(room.type, (inst.id,), (room.id,))
 
@@ -144,12 +155,18 @@ def _exist_room(ctx, inputs, args):
     return Output(len(inputs[0]) > 0, rooms=inputs[0])
 
 
+def _related_output(ctx, relation: str, pool: tuple[int, ...], anchors: tuple[int, ...]):
+    hits = ctx.related(relation, pool, anchors)
+    return Output(hits, presumed=None if hits else
+                  (lambda: ctx.nearest_related(relation, pool, anchors)))
+
+
 def _relation(ctx, inputs, args):
-    return Output(ctx.related(args[0], ctx.all_objects, inputs))
+    return _related_output(ctx, args[0], ctx.all_objects, inputs)
 
 
 def _filter_relation(ctx, inputs, args):
-    return Output(ctx.related(args[0], inputs[0], inputs[1:]))
+    return _related_output(ctx, args[0], inputs[0], inputs[1:])
 
 
 def _exist_relation(ctx, inputs, args):
@@ -195,7 +212,8 @@ for _op in (
     Operator("FILTER", ("concept",), lambda a: [(), ("objects",)], "objects", _filter,
              "The instances (of the input set, or of the scene) matching the concept."),
     Operator("GET_INSTANCE", (), _same(("objects",)), "object", _get_instance,
-             "The one instance of a set; an execution error unless it has exactly one."),
+             "The one instance of a set; an execution error unless it has exactly one (see "
+             "the executor's 'definite' and 'presume' for perceived scenes)."),
     Operator("QUERY", ("attribute",), _same(("object",)), "concept", _query,
              "An instance's category (its label) or the type of the room it is in."),
     Operator("COUNT", (), _same(("objects",)), "number", _count, "The size of a set."),

@@ -66,7 +66,13 @@ class Room:
 
 @runtime_checkable
 class SceneView(Protocol):
-    """The scene as the executor sees it."""
+    """The scene as the executor sees it.
+
+    A view of a perceived scene may also define ``likeness(instance, concept) -> float``, how
+    much the instance looks like the (normalised) concept (0: not at all); the executor uses it
+    to resolve "the <concept>" when no instance matches (presupposition, see
+    :mod:`clr3d_core.reason.executor`). Ground-truth views do not.
+    """
 
     def instances(self) -> Sequence[Instance]:
         """Every instance questions may be about, in a fixed order."""

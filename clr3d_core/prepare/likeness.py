@@ -1,0 +1,60 @@
+"""How much each instance of a prepared scene looks like each concept.
+
+An instance's *likeness* to a label is the mean, over the instance's voxels, of the grounding
+classifier's probability of that label (:meth:`~clr3d_core.grounding.concepts.Grounder.
+label_probabilities`: the softmax of the voxel features against the default vocabulary). Its
+own label usually has the highest mean, but not always by much: a dining table grounded as
+"coffee table" keeps a fair "table" probability, a cup merged into its table's instance lends the
+table some "cup". The executor uses it to resolve "the table" when no instance was labelled table
+(presupposition, :mod:`clr3d_core.reason.executor`).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+LSEG_STRIDE = 2
+"""Pixel-feature stride of the ``lseg`` labels of a prepared scene
+(:func:`clr3d_core.segment.sources.field_voxels` uses ``max(stride, 2)``, its default stride
+being 1)."""
+
+
+def instance_likeness(probabilities: np.ndarray, node_instance: np.ndarray,
+                      n_instances: int) -> np.ndarray:
+    """(n_instances, K) float32 mean of ``probabilities`` (M, K) over the voxels of each
+    instance (``node_instance`` (M,) int64 ids 0..n_instances-1, -1: none); rows of zeros for
+    instances without voxels."""
+    probs = np.asarray(probabilities, np.float32)
+    inst = np.asarray(node_instance, np.int64)
+    if probs.ndim != 2 or len(probs) != len(inst):
+        raise ValueError(f"probabilities {probs.shape} and node_instance {inst.shape} disagree")
+    keep = (inst >= 0) & (inst < n_instances)
+    sums = np.zeros((n_instances, probs.shape[1]), np.float64)
+    np.add.at(sums, inst[keep], probs[keep])
+    counts = np.bincount(inst[keep], minlength=n_instances)[:n_instances]
+    return (sums / np.maximum(counts, 1)[:, None]).astype(np.float32)
+
+
+def lseg_likeness(scene, points: np.ndarray, label_names: tuple[str, ...],
+                  node_instance: np.ndarray, n_instances: int) -> np.ndarray:
+    """:func:`instance_likeness` of a scene prepared with ``lseg`` labels: the probabilities of
+    ``label_names`` at the voxel centres ``points`` (M, 3) world frame, from the grounding grid
+    the labels came from (:func:`~clr3d_core.grounding.scene_features.scene_features`, cached:
+    pooled over superpoints and refined by the shipped context head)."""
+    from ..features.lseg import LsegExtractor
+    from ..grounding.concepts import Grounder
+    from ..grounding.scene_features import scene_features
+    from ..grounding.superpoints import superpoint_preset
+
+    ext = LsegExtractor(stride=LSEG_STRIDE)
+    sf = scene_features(scene, ext, "lseg", LSEG_STRIDE, superpoints=superpoint_preset("lseg"))
+    feats, found = sf.grid.query(np.asarray(points, np.float64))
+    if not found.all():
+        log.warning("%d of %d labelled voxels are not in the grounding grid; they count as "
+                    "like nothing", int((~found).sum()), len(found))
+    probs = Grounder(feats, ext.text_embeddings, label_names).label_probabilities()
+    return instance_likeness(probs, node_instance, n_instances)
