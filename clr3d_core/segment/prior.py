@@ -68,14 +68,14 @@ FEW = 5
 spread of the others (:meth:`SizePrior.big`)."""
 
 TAIL = 0.02
-"""Share of the measured instances a learnt prior's largest usual footprint leaves above it
-(:meth:`SizePrior.from_instances`): the maximum of hundreds of
+"""Share of the measured instances that a learnt prior's largest usual footprint, long side and
+height leave above them (:meth:`SizePrior.from_instances`): the maximum of hundreds of
 instances is set by the rarest one (the largest of the 470 books of the shipped prior's
 scenes, 0.038 m², is 1.14 times their 98th percentile), and a largest size that high lets a
-cluster of two or three small objects pass as one; of a few dozen instances it is close to the
-maximum. Long sides and heights keep their maximum: they come in whole cells, a handful of
-values, so a quantile would fall between two of them, below the long side many instances
-have."""
+cluster of two or three small objects pass as one. The quantile is taken as a measured value
+(``np.quantile(..., method="higher")``): long sides and heights come in whole cells, and an
+interpolated quantile would fall between two of them, below a length many instances have; of
+at most ``1 / TAIL`` instances it is the maximum."""
 
 
 def footprint_cells(points: np.ndarray, cell: float, max_hole: float | None = None
@@ -271,9 +271,9 @@ class SizePrior:
         largest; labels with no measurement keep ``fallback``'s values (the typical prior by
         default). ``voxel``: the lattice cell, metres, they were measured on.
 
-        The largest area is the ``1 - TAIL`` quantile (:data:`TAIL`, linear interpolation;
-        nearly the maximum for fewer than ``1 / TAIL`` instances), the smallest the minimum,
-        the longest side and the tallest height the maxima.
+        The largest area, the longest side and the tallest height are the ``1 - TAIL``
+        quantile as a measured value (:data:`TAIL`; the maximum for at most ``1 / TAIL``
+        instances), the smallest area the minimum.
         """
         fb = SizePrior.typical() if fallback is None else fallback
         median, largest, smallest = dict(fb.median), dict(fb.largest), dict(fb.smallest)
