@@ -17,12 +17,6 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-LSEG_STRIDE = 2
-"""Pixel-feature stride of the ``lseg`` labels of a prepared scene
-(:func:`clr3d_core.segment.sources.field_voxels` uses ``max(stride, 2)``, its default stride
-being 1)."""
-
-
 def instance_likeness(probabilities: np.ndarray, node_instance: np.ndarray,
                       n_instances: int) -> np.ndarray:
     """(n_instances, K) float32 mean of ``probabilities`` (M, K) over the voxels of each
@@ -42,16 +36,15 @@ def instance_likeness(probabilities: np.ndarray, node_instance: np.ndarray,
 def lseg_likeness(scene, points: np.ndarray, label_names: tuple[str, ...],
                   node_instance: np.ndarray, n_instances: int) -> np.ndarray:
     """:func:`instance_likeness` of a scene prepared with ``lseg`` labels: the probabilities of
-    ``label_names`` at the voxel centres ``points`` (M, 3) world frame, from the grounding grid
-    the labels came from (:func:`~clr3d_core.grounding.scene_features.scene_features`, cached:
-    pooled over superpoints and refined by the shipped context head)."""
-    from ..features.lseg import LsegExtractor
+    ``label_names`` at the voxel centres ``points`` (M, 3) world frame, from the grounding
+    features the labels came from (:func:`~clr3d_core.segment.sources.lseg_scene_features`
+    with :func:`~clr3d_core.segment.sources.field_voxels`'s defaults and the shipped context
+    head; cached)."""
     from ..grounding.concepts import Grounder
-    from ..grounding.scene_features import scene_features
-    from ..grounding.superpoints import superpoint_preset
+    from ..grounding.context_head import resolve_head
+    from ..segment.sources import lseg_scene_features
 
-    ext = LsegExtractor(stride=LSEG_STRIDE)
-    sf = scene_features(scene, ext, "lseg", LSEG_STRIDE, superpoints=superpoint_preset("lseg"))
+    ext, sf = lseg_scene_features(scene, ctx_head=resolve_head("default"))
     feats, found = sf.grid.query(np.asarray(points, np.float64))
     if not found.all():
         log.warning("%d of %d labelled voxels are not in the grounding grid; they count as "

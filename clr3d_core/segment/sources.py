@@ -218,7 +218,7 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
         lab[scores.argmax(1) == len(names)] = -1
         conf = None
     else:
-        grid, names, lab, conf, more = _lseg_labels(scene, max(stride, 2), sp_cfg, ctx_head,
+        grid, names, lab, conf, more = _lseg_labels(scene, stride, sp_cfg, ctx_head,
                                                     progress, cancel)
         notes += more
     sigma = field.node_sigma().reshape(-1).cpu().numpy()[grid.rows]
@@ -229,20 +229,35 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     return LabelledScene(vox, "field", None, tuple(notes))
 
 
-def _lseg_labels(scene, stride: int, sp_cfg, ctx_head, progress, cancel):
-    """The ``lseg`` labels: grounding's grid (:func:`~clr3d_core.grounding.scene_features.
-    scene_features`, pooled and refined by ``ctx_head``), each voxel's argmax against the
-    default vocabulary and its confidence (``Grounder.label_confidence``). Returns (grid, names,
-    (M,) int64 labels, (M,) float32 confidences, notes)."""
+def lseg_scene_features(scene, stride: int = 1, superpoints=None, ctx_head=None,
+                        progress: Progress | None = None, cancel: CancelToken | None = None):
+    """The ``lseg`` extractor and the grounding features the ``lseg`` labels of
+    :func:`field_voxels` come from, with its settings: pixel features at stride
+    ``max(stride, 2)`` fused into the scene's field, pooled over ``superpoints`` (the ``lseg``
+    :func:`~clr3d_core.grounding.superpoints.superpoint_preset` when None) and refined by
+    ``ctx_head`` (a :class:`~clr3d_core.grounding.context_head.ContextHead` or None)
+    (:func:`~clr3d_core.grounding.scene_features.scene_features`, cached). Returns
+    (extractor, SceneFeatures)."""
     from ..features.lseg import LsegExtractor
-    from ..grounding.concepts import Grounder, default_vocabulary
     from ..grounding.scene_features import scene_features
+    from ..grounding.superpoints import superpoint_preset
 
+    stride = max(stride, 2)
     ext = LsegExtractor(stride=stride)
-    names = default_vocabulary()
     sf = scene_features(scene, ext, "lseg", stride, progress=progress, cancel=cancel,
-                        superpoints=sp_cfg,
+                        superpoints=superpoints or superpoint_preset("lseg"),
                         head=ctx_head.path if ctx_head is not None else "none")
+    return ext, sf
+
+
+def _lseg_labels(scene, stride: int, sp_cfg, ctx_head, progress, cancel):
+    """The ``lseg`` labels: grounding's grid (:func:`lseg_scene_features`), each voxel's argmax
+    against the default vocabulary and its confidence (``Grounder.label_confidence``). Returns
+    (grid, names, (M,) int64 labels, (M,) float32 confidences, notes)."""
+    from ..grounding.concepts import Grounder, default_vocabulary
+
+    names = default_vocabulary()
+    ext, sf = lseg_scene_features(scene, stride, sp_cfg, ctx_head, progress, cancel)
     grounder = Grounder(sf.grid.features, ext.text_embeddings, names)
     return (sf.grid, names, grounder.label_voxels(), grounder.label_confidence(),
             list(sf.notes[1:]))
