@@ -188,11 +188,11 @@ def test_shipped_weights_segment_a_new_scene(tmp_path):
     assert scores.miou > MIN_MIOU
 
 
-# Margins below what the shipped weights score on this scene (mIoU 0.494, pixel accuracy 0.887;
-# the two previous weights scored 0.482 / 0.880 and 0.333 / 0.868, randomly initialised ones
-# 0.0 / 0.0).
-MIN_PIXEL_ACCURACY = 0.83
-MIN_MIOU = 0.44
+# Margins below what the shipped weights score on this scene (mIoU 0.587, pixel accuracy 0.922;
+# the previous three weights scored 0.494 / 0.887, 0.482 / 0.880 and 0.333 / 0.868, randomly
+# initialised ones 0.0 / 0.0): the previous weights fail it.
+MIN_PIXEL_ACCURACY = 0.87
+MIN_MIOU = 0.53
 
 
 def test_cli_trains_scores_and_refuses_to_overwrite(tiny_dataset, tmp_path, monkeypatch, capsys):
