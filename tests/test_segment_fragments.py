@@ -136,3 +136,29 @@ def test_two_pillows_end_to_end_split_by_the_long_side():
     assert len(inst) == 2
     area_only = SizePrior({"pillow": 0.2}, {"pillow": 0.32})
     assert len(segment_instances(voxels_from(pair, names), SegmentConfig(), area_only)[0]) == 1
+
+
+def test_a_flat_sheet_on_the_floor_is_not_an_object():
+    # a 0.8 x 0.6 m patch of floor read as "table" (two lattice levels at the floor), a whole
+    # table beside it, and a rug lying flat: only the patch is dropped
+    names = ("table", "rug", "floor")
+    prior = SizePrior({"table": 0.8, "rug": 2.0}, {"table": 1.6, "rug": 4.0},
+                      tallest={"table": 0.8, "rug": 0.04})
+    floor = (box_shell((-1, -1, 0), (4, 3, 0), solid=True), "floor")
+    patch = (box_shell((0, 0, 0.04), (0.8, 0.6, 0.08), solid=True), "table")
+    table = (box_shell((2, 0, 0.04), (2.8, 0.8, 0.76)), "table")
+    rug = (box_shell((0, 1.5, 0.04), (1.2, 2.5, 0.04), solid=True), "rug")
+    vox = voxels_from([floor, patch, table, rug], names)
+    inst, dropped = segment_instances(vox, SegmentConfig(), prior)
+    assert sorted(i.label for i in inst) == ["rug", "table"] and dropped == 1
+    assert min(i.box_min[0] for i in inst if i.label == "table") > 1.9
+    # the same patch raised to a table's height is a table top seen alone: kept
+    top = (patch[0] + [0, 0, 0.68], "table")
+    inst, _ = segment_instances(voxels_from([floor, top, table, rug], names), SegmentConfig(),
+                                prior)
+    assert sum(i.label == "table" for i in inst) == 2
+    # with the rule off, or without a floor to measure from, the patch is a second table
+    for cfg, parts in ((SegmentConfig(floor_sheet_height=0.0), [floor, patch, table, rug]),
+                       (SegmentConfig(), [patch, table, rug])):
+        inst, _ = segment_instances(voxels_from(parts, names), cfg, prior)
+        assert sum(i.label == "table" for i in inst) == 2

@@ -9,19 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..segment.overlap import box_iou
 
-def box_iou(a_min: np.ndarray, a_max: np.ndarray, b_min: np.ndarray, b_max: np.ndarray
-            ) -> np.ndarray:
-    """(n, m) 3D IoU of boxes a (n, 3) min / max corners and boxes b (m, 3)."""
-    a_min, a_max = np.asarray(a_min, float).reshape(-1, 3), np.asarray(a_max, float).reshape(-1, 3)
-    b_min, b_max = np.asarray(b_min, float).reshape(-1, 3), np.asarray(b_max, float).reshape(-1, 3)
-    lo = np.maximum(a_min[:, None], b_min[None])
-    hi = np.minimum(a_max[:, None], b_max[None])
-    inter = np.clip(hi - lo, 0, None).prod(-1)
-    va = np.clip(a_max - a_min, 0, None).prod(-1)
-    vb = np.clip(b_max - b_min, 0, None).prod(-1)
-    union = va[:, None] + vb[None] - inter
-    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+__all__ = ["average_precision", "box_iou", "boxes_touch", "match_detections",
+           "rasterise_polygon", "room_ious"]
 
 
 def boxes_touch(b_min: np.ndarray, b_max: np.ndarray, tol: float) -> bool:

@@ -3,7 +3,7 @@
 Modules: :mod:`.structures` (``VoxelLabels`` in; ``Instance``, ``Room``, ``FloorPlan``,
 ``Segmentation`` out), :mod:`.config` (``SegmentConfig``), :mod:`.dbscan` (the paper's method),
 :mod:`.instances` (both instance methods, the noise rule), :mod:`.confidence` (dropping instances
-whose learnt labels are unsure), :mod:`.prior` (per-category footprint sizes, long sides and
+whose learnt labels are unsure), :mod:`.overlap` (one object read under two labels), :mod:`.prior` (per-category footprint sizes, long sides and
 heights; ``default_prior`` is the shipped one), :mod:`.rooms` (floor-plan partition),
 :mod:`.segmentation` (everything in one call), :mod:`.sources` (labelled voxels from a scene:
 the field with fused labels, or the ground-truth mesh), :mod:`.picture` (the floor-plan image).

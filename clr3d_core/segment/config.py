@@ -53,6 +53,17 @@ class SegmentConfig:
     keep_area: float = option(
         0.1, "default method: clusters with at least this footprint, square metres, are never "
              "dropped as noise (a large object seen only in part)")
+    floor_sheet_height: float = option(
+        0.16, "default method: a cluster lying flat on the floor (its nodes on at most two "
+              "lattice levels, the highest at most this far above the floor, metres, and no "
+              "taller than sheet_share times its category's tallest usual height) is floor "
+              "under a wrong label (the shadow under a table read as 'table'), not an object, "
+              "and is dropped as noise; not for categories whose height the prior does not "
+              "know; 0 turns the rule off")
+    sheet_share: float = option(
+        0.25, "default method: a floor sheet (floor_sheet_height) is at most this share of its "
+              "category's tallest usual height (SizePrior.tall): a rug is as flat as its "
+              "category, a cup on a low shelf seen as two lattice levels is half a tall cup")
     split_margin: float = option(1.25, "default method: a cluster is one instance while its "
                                        "footprint is at most this times the largest typical "
                                        "single-instance footprint of its category (and its long "
@@ -128,6 +139,11 @@ class SegmentConfig:
         True, "with min_confidence: the most confident instance of each label is kept whatever "
               "its confidence, so only its less sure duplicates are dropped (a roughly placed "
               "only table still answers where the table is)")
+    label_overlap: float = option(
+        0.4, "default method: two instances of different labels whose boxes overlap by at "
+             "least this IoU are one object read under two labels (a dresser's drawers read as "
+             "a desk): the one with fewer nodes joins the other and takes its label (see "
+             "clr3d_core.segment.overlap); 0 turns the rule off")
     skip_labels: tuple[str, ...] = option(STRUCTURE_LABELS, "labels not segmented into object "
                                                             "instances (the building's structure)")
     wall_labels: tuple[str, ...] = option(
@@ -171,8 +187,13 @@ class SegmentConfig:
             raise InputError(f"stack_overlap must be in (0, 1], got {self.stack_overlap}")
         if not 0 < self.hidden_share <= 1:
             raise InputError(f"hidden_share must be in (0, 1], got {self.hidden_share}")
+        if not 0 <= self.label_overlap <= 1:
+            raise InputError(f"label_overlap must be in [0, 1], got {self.label_overlap}")
         if not 0 <= self.min_confidence < 1:
             raise InputError(f"min_confidence must be in [0, 1), got {self.min_confidence}")
+        if self.floor_sheet_height < 0 or not 0 < self.sheet_share <= 1:
+            raise InputError(f"floor_sheet_height must not be negative and sheet_share must be "
+                             f"in (0, 1], got {self.floor_sheet_height} and {self.sheet_share}")
         if self.min_voxels < 1 or self.max_split < 1:
             raise InputError("min_voxels and max_split must be at least 1")
         if self.door_width <= 0 or self.min_room_area < 0:

@@ -84,7 +84,15 @@ Both methods work per concept label on the nodes with that label (and density ab
      or when its footprint is below ``cfg.noise_area_fraction`` times the category's smallest
      usual single-instance footprint (:meth:`~clr3d_core.segment.prior.SizePrior.small`) and
      below ``cfg.keep_area`` (0.1 m²: a larger cluster is a large object seen only in part — a
-     rug half hidden under a table — not noise).
+     rug half hidden under a table — not noise), or when it is a **floor sheet**
+     (:func:`is_floor_sheet`): its nodes on at most two lattice levels, the highest at most
+     ``cfg.floor_sheet_height`` above the floor (:func:`~.rooms.floor_level`), and no taller
+     than ``cfg.sheet_share`` times the category's tallest usual height. That is floor under a
+     wrong label — the shadow under a table or a bed read as "table" or "chair" — whatever its
+     footprint. A rug is as flat as its category; a cup on a low shelf, two levels at 4 cm, is
+     half a tall cup, not a quarter. On the lseg labels of 28 generated training and
+     validation scenes, 29 fragments were floor sheets and none overlapped an object of its
+     label.
 """
 
 from __future__ import annotations
@@ -97,6 +105,7 @@ from ..jobs import CancelToken, check
 from .config import SegmentConfig
 from .dbscan import dbscan_clusters
 from .prior import SizePrior, cells_extent, footprint_cells, grown_area, vertical_extent
+from .rooms import floor_level
 from .structures import Instance, VoxelLabels
 
 log = logging.getLogger(__name__)
@@ -193,6 +202,7 @@ def segment_instances(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
     names = labels if labels is not None else tuple(
         n for n in voxels.label_names if n not in cfg.skip_labels)
     ijk = voxels.ijk()
+    floor_z = floor_level(voxels, cfg)
     instances: list[Instance] = []
     dropped = 0
     for name in names:
@@ -212,7 +222,7 @@ def segment_instances(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
                                                                      prior, cfg, whole)]
             pieces = merge_stacked(voxels, pieces, name, prior, cfg)
             pieces = merge_fragments(voxels, pieces, name, prior, cfg, whole)
-            kept = [p for p in pieces if not is_noise(voxels, p, name, prior, cfg)]
+            kept = [p for p in pieces if not is_noise(voxels, p, name, prior, cfg, floor_z)]
             dropped += len(pieces) - len(kept)
             groups = [kept]
         for parts in groups:
@@ -338,12 +348,33 @@ class _Cover:
 
 
 def is_noise(voxels: VoxelLabels, nodes: np.ndarray, name: str, prior: SizePrior,
-             cfg: SegmentConfig) -> bool:
-    """Rule 3 of the default method (module docstring): whether a fragment is noise."""
+             cfg: SegmentConfig, floor_z: float | None = None) -> bool:
+    """Rule 3 of the default method (module docstring): whether a fragment is noise.
+    floor_z : the floor's height, metres (:func:`~.rooms.floor_level`; None: no floor sheet
+    is judged)."""
     if len(nodes) < cfg.min_voxels:
+        return True
+    if floor_z is not None and is_floor_sheet(voxels, nodes, name, prior, cfg, floor_z):
         return True
     return split_count(_measure(voxels, nodes, _max_hole(name, prior))[0], name, prior,
                        cfg) == 0
+
+
+def is_floor_sheet(voxels: VoxelLabels, nodes: np.ndarray, name: str, prior: SizePrior,
+                   cfg: SegmentConfig, floor_z: float) -> bool:
+    """Whether the fragment ``nodes`` of label ``name`` is a floor sheet (rule 3, module
+    docstring): nodes on at most two lattice levels, the highest at most
+    ``cfg.floor_sheet_height`` metres above ``floor_z``, and its height
+    (:func:`~.prior.vertical_extent`) at most ``cfg.sheet_share`` times the category's tallest
+    usual height (:meth:`~.prior.SizePrior.tall`). False when the rule is off
+    (``floor_sheet_height`` 0) or the prior knows no height for the category."""
+    cell = voxels.voxel_size
+    tall = prior.tall(name) if prior.knows(name) else None
+    if cfg.floor_sheet_height <= 0 or tall is None:
+        return False
+    height = vertical_extent(voxels.points[nodes], cell)
+    return (height <= 2.0 * cell + 1e-9 and height <= cfg.sheet_share * tall + 1e-9
+            and float(voxels.points[nodes, 2].max()) <= floor_z + cfg.floor_sheet_height + 1e-9)
 
 
 def fits_tall(height: float, label: str, prior: SizePrior, cfg: SegmentConfig,

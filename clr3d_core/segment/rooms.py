@@ -75,6 +75,13 @@ def _nodes_of(voxels: VoxelLabels, names: tuple[str, ...]) -> np.ndarray:
     return np.isin(voxels.labels, [i for i in idx if i >= 0])
 
 
+def floor_level(voxels: VoxelLabels, cfg: SegmentConfig) -> float | None:
+    """Height of the floor, metres (world z): the median z of the nodes labelled with one of
+    ``cfg.floor_labels``; None when there is none."""
+    sel = _nodes_of(voxels, cfg.floor_labels)
+    return float(np.median(voxels.points[sel, 2])) if sel.any() else None
+
+
 def _raster(points: np.ndarray, origin: np.ndarray, cell: float, shape) -> np.ndarray:
     mask = np.zeros(shape, bool)
     ij = np.rint((points[:, :2] - origin) / cell).astype(np.int64)
@@ -89,12 +96,12 @@ def floor_plan(voxels: VoxelLabels, cfg: SegmentConfig | None = None) -> FloorPl
     from skimage.segmentation import expand_labels, watershed
 
     cfg = SegmentConfig() if cfg is None else cfg
-    floor_sel = _nodes_of(voxels, cfg.floor_labels)
-    if not floor_sel.any():
+    floor_z = floor_level(voxels, cfg)
+    if floor_z is None:
         return None
+    floor_sel = _nodes_of(voxels, cfg.floor_labels)
     cell = float(cfg.cell_size or voxels.voxel_size)
     floor_pts = voxels.points[floor_sel]
-    floor_z = float(np.median(floor_pts[:, 2]))
     pad = int(np.ceil((cfg.room_expand + cfg.wall_gap + cfg.seal_gap) / cell)) + 3
     lo = voxels.points[:, :2].min(0) - pad * cell
     shape = tuple(int(s) for s in np.ceil((voxels.points[:, :2].max(0) + pad * cell - lo)

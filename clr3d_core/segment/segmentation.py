@@ -6,6 +6,7 @@ from ..jobs import CancelToken
 from .config import SegmentConfig
 from .confidence import drop_unsure
 from .instances import segment_instances
+from .overlap import merge_overlapping
 from .prior import SizePrior
 from .rooms import assign_rooms, floor_plan, rooms_from_plan
 from .structures import Segmentation, VoxelLabels
@@ -24,7 +25,9 @@ def segment(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
         re-expressed for the voxels' cell (:meth:`~clr3d_core.segment.prior.SizePrior.at_voxel`).
         Where the voxels carry a label confidence, the default method then drops instances
         below ``cfg.min_confidence`` but the most confident one of each label
-        (:func:`~clr3d_core.segment.confidence.drop_unsure`).
+        (:func:`~clr3d_core.segment.confidence.drop_unsure`); last, instances of different
+        labels whose boxes overlap by ``cfg.label_overlap`` IoU become one
+        (:func:`~clr3d_core.segment.overlap.merge_overlapping`).
 
     Returns
     -------
@@ -35,6 +38,7 @@ def segment(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
     instances, dropped = segment_instances(voxels, cfg, prior, cancel=cancel)
     instances, unsure = drop_unsure(voxels, instances, cfg)
     dropped += unsure
+    instances, _ = merge_overlapping(instances, voxels.points, voxels.voxel_size, cfg)
     plan = floor_plan(voxels, cfg)
     if plan is None:
         return Segmentation(cfg.method, tuple(instances), (), None, dropped)
