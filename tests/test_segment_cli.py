@@ -58,17 +58,41 @@ def test_segment_mesh_labels_prints_tables_and_writes_the_picture(scene_dir, cap
 @pytest.mark.slow
 def test_segment_field_labels_from_a_depth_initialised_field(scene_dir, capsys):
     rc, out = _run(capsys, "segment", str(scene_dir), "--labels", "field", "--iterations", "0",
-                   "--field-voxel", "0.08", "--force", "--json")
+                   "--field-voxel", "0.08", "--features", "semantic", "--force", "--json")
     assert rc == 0
     r = json.loads(out)
-    assert r["labels"] == "field" and r["voxels"] > 1000
+    assert r["labels"] == "field" and r["features"] == "semantic" and r["voxels"] > 1000
     assert (scene_dir / ".clr3d" / "field" / "field.npz").is_file()
     assert r["instances"] and isinstance(r["rooms"], list)
     # the fused labels are kept beside the field and reused while the checkpoint is unchanged
-    rc, out = _run(capsys, "segment", str(scene_dir), "--labels", "field", "--force", "--json")
+    rc, out = _run(capsys, "segment", str(scene_dir), "--labels", "field", "--features",
+                   "semantic", "--force", "--json")
     again = json.loads(out)
     assert rc == 0 and any("reused the fused labels" in n for n in again["notes"])
     assert again["instances"] == r["instances"]
+
+
+@pytest.mark.slow
+def test_segment_defaults_to_the_lseg_labels_and_needs_no_masks(scene_dir, tmp_path, capsys):
+    # a copy of the scene without its semantic masks: what a user's own capture looks like
+    import shutil
+
+    bare = tmp_path / "bare"
+    shutil.copytree(scene_dir, bare, ignore=shutil.ignore_patterns(".clr3d"))
+    shutil.rmtree(bare / "semantic")
+    (bare / "semantic.json").unlink()
+    meta = json.loads((bare / "transforms.json").read_text())
+    for frame in meta["frames"]:
+        del frame["semantic_file_path"]
+    (bare / "transforms.json").write_text(json.dumps(meta))
+    rc, out = _run(capsys, "segment", str(bare), "--iterations", "0", "--field-voxel", "0.08")
+    assert rc == 0 and "voxels from field with lseg labels" in out
+    r = json.loads((bare / ".clr3d" / "segment" / "segmentation.json").read_text())
+    assert r["features"] == "lseg" and r["voxels"] > 1000
+    # the oracle needs the masks: a clear error naming what is missing, not a result
+    rc = cli.main(["segment", str(bare), "--features", "semantic", "--force", "--json"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "semantic" in err and "Traceback" not in err
 
 
 def test_bench_segment_on_a_one_scene_dataset(scene_dir, tmp_path, capsys):

@@ -19,9 +19,13 @@ OUTPUT_FOLDER = ("segment",)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", help="the scene folder")
     parser.add_argument("--labels", default="field", choices=("field", "mesh"),
-                        help="labelled voxels from the field with the semantic masks fused into "
+                        help="labelled voxels from the field with per-pixel labels fused into "
                              "it (default; fitted first when SCENE/.clr3d has no field), or from "
                              "the ground-truth mesh (a diagnostic with perfect voxels)")
+    parser.add_argument("--features", default="lseg", choices=("lseg", "semantic"),
+                        help="per-pixel labels of the field source: lseg (default, the shipped "
+                             "pixel encoder; reads no ground truth) or semantic (the scene's "
+                             "semantic masks, the paper's 'w/ Semantic' oracle)")
     parser.add_argument("--method", default="default", choices=("default", "dbscan"),
                         help="instance method: default (touching objects split by a size prior) "
                              "or dbscan (the paper's GET_INSTANCE)")
@@ -68,12 +72,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     else:
         with ProgressBar("field", enabled=not getattr(args, "json", False)) as bar:
             ls = field_voxels(scene, args.preset, args.iterations, args.field_voxel,
-                              progress=bar)
+                              features=args.features, progress=bar)
     seg = segment(ls.voxels, SegmentConfig.for_source(ls.source, method=args.method), prior)
     instance = np.full(ls.voxels.n, -1, np.int64)
     for inst in seg.instances:
         instance[inst.nodes] = inst.id
     result: dict[str, Any] = {"scene": str(scene.root), "labels": ls.source,
+                              "features": args.features if args.labels == "field" else None,
                               "voxel_size": ls.voxels.voxel_size, "voxels": ls.voxels.n,
                               "prior": prior.source, **seg.to_dict(),
                               "notes": list(ls.notes), "outputs": {}}
@@ -90,8 +95,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def describe(r: dict[str, Any]) -> str:
+    source = r["labels"] + (f" with {r['features']} labels" if r.get("features") else "")
     lines = [f"{r['scene']}: {len(r['instances'])} instances ({r['method']} method, voxels from "
-             f"{r['labels']}, {r['dropped_clusters']} noise clusters dropped), "
+             f"{source}, {r['dropped_clusters']} noise clusters dropped), "
              f"{len(r['rooms'])} rooms",
              f"  {'id':>4s}  {'label':16s}{'voxels':>8s}  {'box min (m)':24s}{'box max (m)':24s}"
              f"{'room':>5s}"]
