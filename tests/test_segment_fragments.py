@@ -138,9 +138,9 @@ def test_two_pillows_end_to_end_split_by_the_long_side():
     assert len(segment_instances(voxels_from(pair, names), SegmentConfig(), area_only)[0]) == 1
 
 
-def test_a_flat_sheet_on_the_floor_is_not_an_object():
+def test_floor_read_under_an_object_label_is_cut_off():
     # a 0.8 x 0.6 m patch of floor read as "table" (two lattice levels at the floor), a whole
-    # table beside it, and a rug lying flat: only the patch is dropped
+    # table beside it, and a rug lying flat: the patch is no table, the rug stays a rug
     names = ("table", "rug", "floor")
     prior = SizePrior({"table": 0.8, "rug": 2.0}, {"table": 1.6, "rug": 4.0},
                       tallest={"table": 0.8, "rug": 0.04})
@@ -149,8 +149,8 @@ def test_a_flat_sheet_on_the_floor_is_not_an_object():
     table = (box_shell((2, 0, 0.04), (2.8, 0.8, 0.76)), "table")
     rug = (box_shell((0, 1.5, 0.04), (1.2, 2.5, 0.04), solid=True), "rug")
     vox = voxels_from([floor, patch, table, rug], names)
-    inst, dropped = segment_instances(vox, SegmentConfig(), prior)
-    assert sorted(i.label for i in inst) == ["rug", "table"] and dropped == 1
+    inst, _ = segment_instances(vox, SegmentConfig(), prior)
+    assert sorted(i.label for i in inst) == ["rug", "table"]
     assert min(i.box_min[0] for i in inst if i.label == "table") > 1.9
     # the same patch raised to a table's height is a table top seen alone: kept
     top = (patch[0] + [0, 0, 0.68], "table")
@@ -162,3 +162,32 @@ def test_a_flat_sheet_on_the_floor_is_not_an_object():
                        (SegmentConfig(), [patch, table, rug])):
         inst, _ = segment_instances(voxels_from(parts, names), cfg, prior)
         assert sum(i.label == "table" for i in inst) == 2
+
+
+def test_a_strip_of_floor_along_a_dresser_does_not_make_two_dressers():
+    # a 1.6 m dresser with a one-voxel row of floor along the wall read as "dresser" for 1.2 m
+    # beyond it: linked, the two are 2.8 m long, more than one dresser, and were split in two
+    names = ("dresser", "floor")
+    prior = SizePrior({"dresser": 0.6}, {"dresser": 0.9}, longest={"dresser": 1.8},
+                      tallest={"dresser": 1.0})
+    floor = (box_shell((-1, -1, 0), (6, 4, 0), solid=True), "floor")
+    dresser = (box_shell((0.0, 1.2, 0.04), (0.44, 2.8, 0.8)), "dresser")
+    strip = (box_shell((0.44, 0.0, 0.04), (0.44, 1.16, 0.04), solid=True), "dresser")
+    inst, _ = segment_instances(voxels_from([floor, dresser, strip], names), SegmentConfig(),
+                                prior)
+    assert len(inst) == 1 and inst[0].box_min[1] > 1.1
+    off, _ = segment_instances(voxels_from([floor, dresser, strip], names),
+                               SegmentConfig(floor_sheet_height=0.0), prior)
+    assert len(off) == 2
+
+
+def test_the_floor_inside_a_bin_stays_part_of_it():
+    names = ("trash can", "floor")
+    prior = SizePrior({"trash can": 0.1}, {"trash can": 0.16}, tallest={"trash can": 0.5})
+    floor = (box_shell((-1, -1, 0), (2, 2, 0), solid=True), "floor")
+    shell = box_shell((0, 0, 0.04), (0.32, 0.32, 0.44))
+    walls = shell[shell[:, 2] > 0.05]  # an open bin: no bottom, the floor seen inside it
+    inside = box_shell((0.04, 0.04, 0.04), (0.28, 0.28, 0.04), solid=True)
+    vox = voxels_from([floor, (walls, "trash can"), (inside, "trash can")], names)
+    inst, _ = segment_instances(vox, SegmentConfig(), prior)
+    assert len(inst) == 1 and inst[0].n_voxels == vox.n - len(floor[0])

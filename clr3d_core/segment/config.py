@@ -54,16 +54,20 @@ class SegmentConfig:
         0.1, "default method: clusters with at least this footprint, square metres, are never "
              "dropped as noise (a large object seen only in part)")
     floor_sheet_height: float = option(
-        0.16, "default method: a cluster lying flat on the floor (its nodes on at most two "
-              "lattice levels, the highest at most this far above the floor, metres, and no "
-              "taller than sheet_share times its category's tallest usual height) is floor "
-              "under a wrong label (the shadow under a table read as 'table'), not an object, "
-              "and is dropped as noise; not for categories whose height the prior does not "
-              "know; 0 turns the rule off")
+        0.12, "default method: nodes of a label lying flat on the floor (at most two lattice "
+              "levels, the highest at most this far above the floor, metres, and no taller "
+              "than sheet_share times the category's tallest usual height) are floor under a "
+              "wrong label, not an object: a whole such cluster (the shadow under a table read "
+              "as 'table') is dropped as noise, and such columns at the edge of a cluster (a "
+              "strip of floor along a dresser read as 'dresser') are cut off before it is "
+              "measured; below the lowest shelf an object stands on (0.12-0.13 m in the "
+              "generator's catalog); not for categories whose height the prior does not know; "
+              "0 turns both rules off")
     sheet_share: float = option(
-        0.25, "default method: a floor sheet (floor_sheet_height) is at most this share of its "
-              "category's tallest usual height (SizePrior.tall): a rug is as flat as its "
-              "category, a cup on a low shelf seen as two lattice levels is half a tall cup")
+        0.25, "default method: floor-level nodes (floor_sheet_height) are judged only for "
+              "categories at least 1 / sheet_share times taller (SizePrior.tall): a rug is as "
+              "flat as its category, a cup on a low shelf seen as two lattice levels is half a "
+              "tall cup")
     split_margin: float = option(1.25, "default method: a cluster is one instance while its "
                                        "footprint is at most this times the largest typical "
                                        "single-instance footprint of its category (and its long "

@@ -26,6 +26,19 @@ Both methods work per concept label on the nodes with that label (and density ab
     :data:`~clr3d_core.segment.prior.FEW` times is at least the pooled spread of the others
     times its median (:meth:`~clr3d_core.segment.prior.SizePrior.big`).
 
+  Before the fragments are formed, **floor under the label is cut off**
+  (:func:`floor_columns`): the nodes of a label's xy columns that hold only floor-level nodes
+  of it — at most two lattice levels, the highest at most ``cfg.floor_sheet_height`` above the
+  floor (:func:`~.rooms.floor_level`) — are floor read under that label, unless raised columns
+  of the label enclose them (the floor inside a bin). A whole patch of them is the shadow
+  under a table or a bed read as "table" or "chair"; a strip along an object links floor to
+  it (a row of floor voxels along a dresser, read as "dresser", made it 2.9 m long and two
+  dressers). Only for categories at least ``1 / cfg.sheet_share`` times taller than two levels
+  (:meth:`~clr3d_core.segment.prior.SizePrior.tall`): a rug is as flat as its category, and a
+  cup on a low shelf is half a tall cup. On the lseg labels of 28 generated training and
+  validation scenes, 29 whole fragments were such patches and none overlapped an object of its
+  label.
+
   0. **Stacked layers split.** A fragment taller than one instance of its category
      (:func:`fits_tall`, needs the prior's height) whose nodes leave empty z layers — levels
      that ``cfg.link_gap`` bridged, a shelf board between two books — is cut at those layers
@@ -84,15 +97,7 @@ Both methods work per concept label on the nodes with that label (and density ab
      or when its footprint is below ``cfg.noise_area_fraction`` times the category's smallest
      usual single-instance footprint (:meth:`~clr3d_core.segment.prior.SizePrior.small`) and
      below ``cfg.keep_area`` (0.1 m²: a larger cluster is a large object seen only in part — a
-     rug half hidden under a table — not noise), or when it is a **floor sheet**
-     (:func:`is_floor_sheet`): its nodes on at most two lattice levels, the highest at most
-     ``cfg.floor_sheet_height`` above the floor (:func:`~.rooms.floor_level`), and no taller
-     than ``cfg.sheet_share`` times the category's tallest usual height. That is floor under a
-     wrong label — the shadow under a table or a bed read as "table" or "chair" — whatever its
-     footprint. A rug is as flat as its category; a cup on a low shelf, two levels at 4 cm, is
-     half a tall cup, not a quarter. On the lseg labels of 28 generated training and
-     validation scenes, 29 fragments were floor sheets and none overlapped an object of its
-     label.
+     rug half hidden under a table — not noise).
 """
 
 from __future__ import annotations
@@ -215,6 +220,8 @@ def segment_instances(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
             cluster = dbscan_clusters(ijk[nodes], cfg.dbscan_eps, cfg.dbscan_min_samples)
             groups = [[nodes[cluster == c]] for c in range(int(cluster.max(initial=-1)) + 1)]
         else:
+            if floor_z is not None:
+                nodes = nodes[~floor_columns(voxels, nodes, name, prior, cfg, floor_z)]
             cluster = linked_clusters(ijk[nodes], cfg.link_gap)
             frags = [nodes[cluster == c] for c in np.unique(cluster)]
             whole = np.zeros(voxels.n, bool)
@@ -222,7 +229,7 @@ def segment_instances(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
                                                                      prior, cfg, whole)]
             pieces = merge_stacked(voxels, pieces, name, prior, cfg)
             pieces = merge_fragments(voxels, pieces, name, prior, cfg, whole)
-            kept = [p for p in pieces if not is_noise(voxels, p, name, prior, cfg, floor_z)]
+            kept = [p for p in pieces if not is_noise(voxels, p, name, prior, cfg)]
             dropped += len(pieces) - len(kept)
             groups = [kept]
         for parts in groups:
@@ -348,33 +355,46 @@ class _Cover:
 
 
 def is_noise(voxels: VoxelLabels, nodes: np.ndarray, name: str, prior: SizePrior,
-             cfg: SegmentConfig, floor_z: float | None = None) -> bool:
-    """Rule 3 of the default method (module docstring): whether a fragment is noise.
-    floor_z : the floor's height, metres (:func:`~.rooms.floor_level`; None: no floor sheet
-    is judged)."""
+             cfg: SegmentConfig) -> bool:
+    """Rule 3 of the default method (module docstring): whether a fragment is noise."""
     if len(nodes) < cfg.min_voxels:
-        return True
-    if floor_z is not None and is_floor_sheet(voxels, nodes, name, prior, cfg, floor_z):
         return True
     return split_count(_measure(voxels, nodes, _max_hole(name, prior))[0], name, prior,
                        cfg) == 0
 
 
-def is_floor_sheet(voxels: VoxelLabels, nodes: np.ndarray, name: str, prior: SizePrior,
-                   cfg: SegmentConfig, floor_z: float) -> bool:
-    """Whether the fragment ``nodes`` of label ``name`` is a floor sheet (rule 3, module
-    docstring): nodes on at most two lattice levels, the highest at most
-    ``cfg.floor_sheet_height`` metres above ``floor_z``, and its height
-    (:func:`~.prior.vertical_extent`) at most ``cfg.sheet_share`` times the category's tallest
-    usual height (:meth:`~.prior.SizePrior.tall`). False when the rule is off
-    (``floor_sheet_height`` 0) or the prior knows no height for the category."""
+def floor_columns(voxels: VoxelLabels, nodes: np.ndarray, name: str, prior: SizePrior,
+                  cfg: SegmentConfig, floor_z: float) -> np.ndarray:
+    """The floor under label ``name`` (module docstring): (n,) bool over ``nodes`` (the nodes
+    of the label), True on those in xy columns of the lattice that hold only floor-level nodes
+    of it (at most two levels, the highest at most ``cfg.floor_sheet_height`` metres above
+    ``floor_z``) and that the label's other columns do not enclose. All False when the rule is
+    off (``floor_sheet_height`` 0), the prior knows no height for the category, or the
+    category is less than ``1 / cfg.sheet_share`` times taller than two levels."""
     cell = voxels.voxel_size
     tall = prior.tall(name) if prior.knows(name) else None
-    if cfg.floor_sheet_height <= 0 or tall is None:
-        return False
-    height = vertical_extent(voxels.points[nodes], cell)
-    return (height <= 2.0 * cell + 1e-9 and height <= cfg.sheet_share * tall + 1e-9
-            and float(voxels.points[nodes, 2].max()) <= floor_z + cfg.floor_sheet_height + 1e-9)
+    out = np.zeros(len(nodes), bool)
+    if cfg.floor_sheet_height <= 0 or tall is None or len(nodes) == 0 or \
+            2.0 * cell > cfg.sheet_share * tall + 1e-9:
+        return out
+    p = voxels.points[nodes]
+    ij = np.floor(p[:, :2] / cell + 0.5).astype(np.int64)
+    cols, col = np.unique(ij, axis=0, return_inverse=True)
+    col = col.reshape(-1)
+    top = np.full(col.max() + 1, -np.inf)
+    np.maximum.at(top, col, p[:, 2])
+    low = np.full(col.max() + 1, np.inf)
+    np.minimum.at(low, col, p[:, 2])
+    flat = (top - low <= cell + 1e-9) & (top <= floor_z + cfg.floor_sheet_height + 1e-9)
+    if flat.all() or not flat.any():
+        return flat[col]
+    from scipy import ndimage
+
+    lo = cols.min(0)
+    raised = np.zeros(tuple(cols.max(0) - lo + 1), bool)
+    raised[tuple((cols[~flat] - lo).T)] = True
+    inside = ndimage.binary_fill_holes(raised)[tuple((cols - lo).T)]
+    return (flat & ~inside)[col]
 
 
 def fits_tall(height: float, label: str, prior: SizePrior, cfg: SegmentConfig,

@@ -17,9 +17,9 @@ How it was chosen (the instances of :func:`~.instances.segment_instances` on the
 matched to the ground-truth object its box overlaps most): of the 13 pairs of instances of
 different labels that overlapped by at least 0.4, all 13 were one ground-truth object; the one with more nodes had
 the right label in 8 of them, the smaller one in 2, neither in 3. At 0.25 there were 27 pairs,
-3 of them two real objects. With the floor-sheet rule (:mod:`.instances`, rule 3), exact-count
-accuracy on those scenes rose from 0.524 to 0.570 (single rooms) and from 0.362 to 0.383
-(multi-room scenes).
+3 of them two real objects. Together with the cut of floor read under an object's label
+(:mod:`.instances`), exact-count accuracy on those scenes rose from 0.524 to 0.607 (single
+rooms) and from 0.362 to 0.415 (multi-room scenes).
 """
 
 from __future__ import annotations
