@@ -207,7 +207,7 @@ def segment_instances(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
     names = labels if labels is not None else tuple(
         n for n in voxels.label_names if n not in cfg.skip_labels)
     ijk = voxels.ijk()
-    floor_z = floor_level(voxels, cfg)
+    floor_z = floor_level(voxels, cfg) if cfg.method == "default" else None
     instances: list[Instance] = []
     dropped = 0
     for name in names:

@@ -75,11 +75,17 @@ def _nodes_of(voxels: VoxelLabels, names: tuple[str, ...]) -> np.ndarray:
     return np.isin(voxels.labels, [i for i in idx if i >= 0])
 
 
+def _floor_nodes(voxels: VoxelLabels, cfg: SegmentConfig) -> tuple[np.ndarray, float | None]:
+    """(M,) bool: the nodes labelled with one of ``cfg.floor_labels``, and their median z
+    (None when there is none)."""
+    sel = _nodes_of(voxels, cfg.floor_labels)
+    return sel, (float(np.median(voxels.points[sel, 2])) if sel.any() else None)
+
+
 def floor_level(voxels: VoxelLabels, cfg: SegmentConfig) -> float | None:
     """Height of the floor, metres (world z): the median z of the nodes labelled with one of
     ``cfg.floor_labels``; None when there is none."""
-    sel = _nodes_of(voxels, cfg.floor_labels)
-    return float(np.median(voxels.points[sel, 2])) if sel.any() else None
+    return _floor_nodes(voxels, cfg)[1]
 
 
 def _raster(points: np.ndarray, origin: np.ndarray, cell: float, shape) -> np.ndarray:
@@ -96,10 +102,9 @@ def floor_plan(voxels: VoxelLabels, cfg: SegmentConfig | None = None) -> FloorPl
     from skimage.segmentation import expand_labels, watershed
 
     cfg = SegmentConfig() if cfg is None else cfg
-    floor_z = floor_level(voxels, cfg)
+    floor_sel, floor_z = _floor_nodes(voxels, cfg)
     if floor_z is None:
         return None
-    floor_sel = _nodes_of(voxels, cfg.floor_labels)
     cell = float(cfg.cell_size or voxels.voxel_size)
     floor_pts = voxels.points[floor_sel]
     pad = int(np.ceil((cfg.room_expand + cfg.wall_gap + cfg.seal_gap) / cell)) + 3
