@@ -42,6 +42,23 @@ def test_cache_round_trip_keeps_every_array_and_table(prepared):
     assert load_prepared(prepared.root, "semantic", method="dbscan") is None
 
 
+def test_cache_round_trip_keeps_a_surface_height(tmp_path):
+    from dataclasses import replace
+
+    from clr3d_core.prepare.store import save_prepared
+    from prepared_fixture import make_prepared
+
+    p = make_prepared(tmp_path / "scene")
+    table = p.instance(2)
+    assert table.label == "table" and table.surface is None and table.top == table.box_max[2]
+    lifted = replace(p, instances=tuple(replace(i, surface=0.7) if i.id == 2 else i
+                                        for i in p.instances))
+    save_prepared(lifted)
+    again = load_prepared(p.root, "semantic")
+    assert again.instance(2).surface == pytest.approx(0.7) and again.instance(2).top == 0.7
+    assert again.instance(0).surface is None
+
+
 def test_cache_is_stale_once_the_field_checkpoint_changes(tmp_path):
     p = make_prepared(tmp_path / "s")
     ckpt = p.root / ".clr3d" / "field" / "field.npz"

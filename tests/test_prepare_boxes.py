@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from clr3d_core.errors import InputError
-from clr3d_core.prepare.boxes import BoxConfig, instance_boxes
+from clr3d_core.prepare.boxes import BoxConfig, instance_boxes, surface_heights
 from clr3d_core.reason.relations import GeometricRelations
 from clr3d_core.reason.sceneview import Instance
 
@@ -154,3 +154,37 @@ def test_asking_what_is_on_the_table_finds_the_cup_despite_the_bleed(tmp_path):
             "What is on top of the table?", "How many objects are on top of the table?"))
     assert answers["default"] == ("cup", "1")
     assert answers["plain"] == ("unknown", "0")  # what the voxel extent answered
+
+
+def test_a_surface_is_where_most_of_the_columns_end():
+    # a 1.0 x 0.6 m table top (0.68-0.72 m) with two books standing on it read as "table"
+    # (no instance of their own, so no column is covered): 9 of its 416 columns rise to 1.0 m
+    table = np.vstack([_block(0.0, 1.0, 0.0, 0.6, 0.68, 0.72),
+                       _block(0.4, 0.48, 0.2, 0.28, 0.76, 1.0)])
+    cup = _block(1.4, 1.48, 0.2, 0.28, 0.0, 0.2)  # another instance, not asked for
+    pts, ids = _scene((0, table), (1, cup))
+    box = instance_boxes(pts, ids, V)
+    assert box[0][1][2] == pytest.approx(1.0)  # the covered-column rule cannot see the books
+    assert surface_heights(pts, ids, V, [0]) == {0: pytest.approx(0.72)}
+    assert surface_heights(pts, ids, V, [0], BoxConfig(surface_quantile=1.0))[0] == \
+        pytest.approx(1.0)
+    # a cup standing on the surface is on top of the table, not on top of its box
+    rel = GeometricRelations()
+    cup_on = Instance(5, "cup", 0, (0.7, 0.3, 0.74), (0.78, 0.38, 0.86))
+    lo, hi = box[0]
+    assert rel.score("on_top_of", cup_on, (Instance(0, "table", 0, lo, hi, surface=0.72),)) > 0
+    assert rel.score("on_top_of", cup_on, (Instance(0, "table", 0, lo, hi),)) < 0
+    with pytest.raises(InputError, match="surface_quantile"):
+        BoxConfig(surface_quantile=0.0)
+
+
+def test_the_categories_with_a_top_surface_come_from_the_catalog():
+    from clr3d_core.datagen.catalog import CATEGORIES, build_object, top_surface_categories
+
+    tops = top_surface_categories()
+    assert {"table", "counter", "desk", "dresser", "nightstand", "coffee table"} <= tops
+    assert not tops & {"chair", "sofa", "bed", "lamp", "cup", "toilet"}
+    for label in tops:  # every model of the category has one, whatever the seed
+        for seed in (1, 2, 3):
+            model = build_object(label, np.random.default_rng(seed), CATEGORIES[label].placement)
+            assert any(s.kind == "top" for s in model.surfaces), (label, seed)

@@ -23,6 +23,7 @@ placement and ``build`` its builder; ``variants`` maps every other placement to 
 
 from __future__ import annotations
 
+import functools
 import types
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -193,3 +194,13 @@ def categories_for(placement: str) -> list[str]:
     if placement not in PLACEMENTS:
         raise ValueError(f"unknown placement {placement!r}; use one of {PLACEMENTS}")
     return [label for label, spec in CATEGORIES.items() if placement in spec.placements]
+
+
+@functools.lru_cache(maxsize=1)
+def top_surface_categories() -> frozenset[str]:
+    """Labels whose models have a ``"top"`` surface (a table top, a counter, a dresser's top:
+    objects stand on it, open above), read from one model of each placement built with a fixed
+    seed (the builders give every model of a category the same kinds of surface)."""
+    return frozenset(label for label, spec in CATEGORIES.items() for placement in spec.placements
+                     if any(s.kind == "top" for s in
+                            build_object(label, np.random.default_rng(0), placement).surfaces))

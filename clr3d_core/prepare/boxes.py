@@ -21,6 +21,19 @@ own top is unchanged where nothing rests on it: a chair's back beside a table, a
 wardrobe (both stand on the floor, so neither covers the other). The other five faces are the
 voxel extent.
 
+**Surfaces** (:func:`surface_heights`). Where something standing on a support is read under
+the support's label (books on a table read as "table", no instance of their own, so no column
+is covered), the box top rises by the book's height. For an instance whose category has a top
+surface (a table, a counter, a dresser: :func:`~clr3d_core.datagen.catalog.top_surface_categories`)
+the height things rest on is therefore read apart from the box: the
+``BoxConfig.surface_quantile`` quantile of its columns' tops, the height most of its columns
+end at. The contact relations use it (``Instance.surface``); the box, and with it sizes and
+distances, stays as above. On the lseg labels of 28 generated training and validation scenes,
+the 0.75 quantile was within 5 cm of the ground-truth top for 73 of the 74 support instances
+matched to an object, the box top for 30 (median error -1.1 cm against +6.1 cm). Used as the
+box top itself, it turned 10 contact questions of those scenes right and 6 size comparisons
+wrong.
+
 The defaults (2 cells, 3 voxels) were chosen on two generated rooms outside the evaluation
 splits (true and recovered poses); see the module's tests for the cases it must keep.
 
@@ -49,10 +62,17 @@ class BoxConfig:
              "many voxels above that top (and ends no lower than one voxel below it).")
     trim_top: bool = option(True, "Read the top face from uncovered columns; False: plain voxel "
                                   "extent on every face.")
+    surface_quantile: float = option(
+        0.75, "The surface of an instance with a top surface (a table, a counter) is this "
+              "quantile of its columns' tops: the height most of them end at, not what rises "
+              "above it under its label.")
 
     def __post_init__(self) -> None:
         if self.contact_cells < 0 or self.contact_band_voxels < 0:
             raise InputError("BoxConfig.contact_cells and contact_band_voxels must be >= 0")
+        if not 0 < self.surface_quantile <= 1:
+            raise InputError(f"BoxConfig.surface_quantile must be in (0, 1], got "
+                             f"{self.surface_quantile}")
 
 
 def instance_boxes(points: np.ndarray, node_instance: np.ndarray, voxel_size: float,
@@ -93,6 +113,28 @@ def instance_boxes(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
         hi[:, 2] = _uncovered_tops(pts, first, lo[:, 2], voxel_size, cfg, hi[:, 2])
     return {int(k): (tuple(map(float, lo[j])), tuple(map(float, hi[j])))
             for j, k in enumerate(ids)}
+
+
+def surface_heights(points: np.ndarray, node_instance: np.ndarray, voxel_size: float,
+                    ids, cfg: BoxConfig | None = None) -> dict[int, float]:
+    """The surface height, metres (world z), of each instance in ``ids``: the
+    ``cfg.surface_quantile`` quantile of the tops of its xy columns (cells of the lattice).
+
+    points : (M, 3) float64 voxel centres; node_instance : (M,) int64 instance id per voxel.
+    """
+    cfg = cfg or BoxConfig()
+    out = {}
+    for k in ids:
+        pts = np.asarray(points)[np.asarray(node_instance) == k]
+        if not len(pts):
+            continue
+        _, col = np.unique(np.rint(pts[:, :2] / voxel_size).astype(np.int64), axis=0,
+                           return_inverse=True)
+        col = col.reshape(-1)
+        top = np.full(int(col.max()) + 1, -np.inf)
+        np.maximum.at(top, col, pts[:, 2])
+        out[int(k)] = float(np.quantile(top, cfg.surface_quantile))
+    return out
 
 
 def _uncovered_tops(pts: np.ndarray, inst: np.ndarray, base: np.ndarray, voxel_size: float,

@@ -11,7 +11,9 @@
   with the shipped size prior :func:`~clr3d_core.segment.prior.default_prior`, or the paper's
   DBSCAN); room types are inferred from their objects (:mod:`.rooms`); instance
   boxes are the voxel extents with the top face read where nothing rests on the instance
-  (:mod:`.boxes`), so that labels bleeding across a contact do not lift a support's top;
+  (:mod:`.boxes`), so that labels bleeding across a contact do not lift a support's top, and
+  a category with a top surface knows the height most of its columns end at, for the contact
+  relations;
   with ``lseg`` labels, each instance's likeness to every label (:mod:`.likeness`);
 * **mesh**: the field's iso-surface where the depth frames saw a surface
   (:func:`clr3d_core.field.extract_mesh` with the seen mask), each vertex given the concept,
@@ -25,10 +27,11 @@ import logging
 
 import numpy as np
 
+from ..datagen.catalog import top_surface_categories
 from ..errors import InputError
 from ..jobs import CancelToken, Progress, check
 from ..reason.sceneview import Instance, Room
-from .boxes import instance_boxes
+from .boxes import instance_boxes, surface_heights
 from .likeness import lseg_likeness
 from .rooms import GENERIC_ROOM, infer_room_type
 from .store import FEATURES, load_prepared, save_prepared
@@ -78,8 +81,11 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     for inst in seg.instances:
         node_instance[inst.nodes] = inst.id
     boxes = instance_boxes(vox.points, node_instance, vox.voxel_size)
+    tops = top_surface_categories()
+    surface = surface_heights(vox.points, node_instance, vox.voxel_size,
+                              [i.id for i in seg.instances if i.label in tops])
     instances = tuple(Instance(i.id, i.label, i.room, *boxes.get(i.id, (i.box_min, i.box_max)),
-                               vox.points[i.nodes]) for i in seg.instances)
+                               vox.points[i.nodes], surface.get(i.id)) for i in seg.instances)
     rooms = tuple(Room(r.id, infer_room_type(instances[k].label for k in r.instance_ids
                                              if k < len(instances)),
                        tuple((float(x), float(y)) for x, y in r.polygon))

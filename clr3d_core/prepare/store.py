@@ -31,7 +31,8 @@ from .structures import LabelledMesh, PreparedScene
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 4  # 3: instance boxes from prepare.boxes (contact-trimmed top); 4: likeness
+FORMAT_VERSION = 5  # 3: instance boxes from prepare.boxes (contact-trimmed top); 4: likeness;
+# 5: the surface height of instances with a top surface
 FEATURES = ("lseg", "semantic")
 _ARRAYS = ("points", "labels", "node_instance", "mesh_vertices", "mesh_faces", "mesh_colors",
            "mesh_concept", "mesh_instance", "mesh_room")
@@ -82,7 +83,8 @@ def save_prepared(prepared: PreparedScene) -> Path:
         "label_names": list(prepared.label_names),
         "concept_names": list(m.concept_names),
         "instances": [{"id": i.id, "label": i.label, "room": i.room,
-                       "box_min": list(i.box_min), "box_max": list(i.box_max)}
+                       "box_min": list(i.box_min), "box_max": list(i.box_max),
+                       "surface": i.surface}
                       for i in prepared.instances],
         "rooms": [{"id": r.id, "type": r.type, "polygon": [list(p) for p in r.floor_polygon]}
                   for r in prepared.rooms],
@@ -129,7 +131,8 @@ def _from_tables(root: Path, features: str, method: str, table: dict, arr: dict
         instances.append(Instance(inst_id, str(rec["label"]), int(rec["room"]),
                                   tuple(map(float, rec["box_min"])),
                                   tuple(map(float, rec["box_max"])),
-                                  points[node_instance == inst_id]))
+                                  points[node_instance == inst_id],
+                                  None if rec["surface"] is None else float(rec["surface"])))
     rooms = tuple(Room(int(r["id"]), str(r["type"]), tuple(tuple(map(float, p))
                                                             for p in r["polygon"]))
                   for r in table["rooms"])

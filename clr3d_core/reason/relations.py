@@ -170,6 +170,9 @@ class GeometricRelations:
     * **above**: X's bottom is no lower than A's top minus ``contact_tolerance_m`` and the
       footprints overlap in x and in y. Score: the smallest of the height margin and the two
       overlaps. **below** (X below A) is above(A, X).
+    * A's "top" in on_top_of, above and below is the surface things rest on
+      (:attr:`~clr3d_core.reason.sceneview.Instance.top`): the box top, unless a perceived
+      instance knows a lower surface (a table whose labels rise with the books on it).
     * **close**: box-to-box distance <= ``close_m`` (1.0); score ``close_m - d``.
       **far**: distance >= ``far_m`` (3.0); score ``d - far_m``. Measures: ``-d`` and ``d``.
     * **large**: size (cube root of box volume) >= ``large_m`` (0.8); **small**: size <=
@@ -204,7 +207,7 @@ class GeometricRelations:
             return depth + c.inside_tolerance_m
         if relation == "on_top_of":
             (a,) = anchors
-            gap = c.contact_tolerance_m - abs(x.box_min[2] - a.box_max[2])
+            gap = c.contact_tolerance_m - abs(x.box_min[2] - a.top)
             cx, cy = x.center[:2]
             border = min(cx - a.box_min[0], a.box_max[0] - cx, cy - a.box_min[1],
                          a.box_max[1] - cy)
@@ -212,7 +215,7 @@ class GeometricRelations:
         if relation in ("above", "below"):
             (a,) = anchors
             hi, lo = (x, a) if relation == "above" else (a, x)
-            height = hi.box_min[2] - lo.box_max[2] + c.contact_tolerance_m
+            height = hi.box_min[2] - lo.top + c.contact_tolerance_m
             return min(height, _overlap(x, a, 0), _overlap(x, a, 1))
         if relation == "close":
             return c.close_m - box_distance(x, anchors[0])

@@ -35,6 +35,9 @@ class Instance:
     room : id of the room it is in, or -1 when unknown.
     label : its best concept word (what ``QUERY`` answers).
     points : optional (n, 3) float64 world-frame points (occupied voxel centres) of the instance.
+    surface : optional height, metres (world z), of the surface things rest on, when it is
+        lower than the box top (a perceived table whose labels rise above its top with what
+        stands on it); None: the box top (:attr:`top`).
     """
 
     id: int
@@ -43,6 +46,13 @@ class Instance:
     box_min: tuple[float, float, float]
     box_max: tuple[float, float, float]
     points: np.ndarray | None = field(default=None, compare=False, repr=False)
+    surface: float | None = field(default=None, compare=False)
+
+    @property
+    def top(self) -> float:
+        """Height, metres, that things resting on the instance stand at: ``surface`` when
+        known, else the box top."""
+        return float(self.box_max[2]) if self.surface is None else float(self.surface)
 
     @property
     def center(self) -> np.ndarray:
