@@ -31,8 +31,8 @@ end at. The contact relations use it (``Instance.surface``); the box, and with i
 distances, stays as above. On the lseg labels of 28 generated training and validation scenes,
 the 0.75 quantile was within 5 cm of the ground-truth top for 73 of the 74 support instances
 matched to an object, the box top for 30 (median error -1.1 cm against +6.1 cm). Used as the
-box top itself, it turned 10 contact questions of those scenes right and 6 size comparisons
-wrong.
+box top itself, it turned 10 questions of those scenes right and 8 wrong, 6 of them size
+comparisons; used for the contact relations only, 9 right and 1 wrong.
 
 The defaults (2 cells, 3 voxels) were chosen on two generated rooms outside the evaluation
 splits (true and recovered poses); see the module's tests for the cases it must keep.
@@ -123,9 +123,10 @@ def surface_heights(points: np.ndarray, node_instance: np.ndarray, voxel_size: f
     points : (M, 3) float64 voxel centres; node_instance : (M,) int64 instance id per voxel.
     """
     cfg = cfg or BoxConfig()
+    points, node_instance = np.asarray(points), np.asarray(node_instance)
     out = {}
     for k in ids:
-        pts = np.asarray(points)[np.asarray(node_instance) == k]
+        pts = points[node_instance == k]
         if not len(pts):
             continue
         _, col = np.unique(np.rint(pts[:, :2] / voxel_size).astype(np.int64), axis=0,
