@@ -122,19 +122,16 @@ def surface_heights(points: np.ndarray, node_instance: np.ndarray, voxel_size: f
 
     points : (M, 3) float64 voxel centres; node_instance : (M,) int64 instance id per voxel.
     """
+    from ..segment.prior import column_heights
+
     cfg = cfg or BoxConfig()
     points, node_instance = np.asarray(points), np.asarray(node_instance)
     out = {}
     for k in ids:
         pts = points[node_instance == k]
-        if not len(pts):
-            continue
-        _, col = np.unique(np.rint(pts[:, :2] / voxel_size).astype(np.int64), axis=0,
-                           return_inverse=True)
-        col = col.reshape(-1)
-        top = np.full(int(col.max()) + 1, -np.inf)
-        np.maximum.at(top, col, pts[:, 2])
-        out[int(k)] = float(np.quantile(top, cfg.surface_quantile))
+        if len(pts):
+            out[int(k)] = float(np.quantile(column_heights(pts, voxel_size)[3],
+                                            cfg.surface_quantile))
     return out
 
 

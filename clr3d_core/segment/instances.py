@@ -109,7 +109,8 @@ import numpy as np
 from ..jobs import CancelToken, check
 from .config import SegmentConfig
 from .dbscan import dbscan_clusters
-from .prior import SizePrior, cells_extent, footprint_cells, grown_area, vertical_extent
+from .prior import (SizePrior, cells_extent, column_heights, footprint_cells, grown_area,
+                    vertical_extent)
 from .rooms import floor_level
 from .structures import Instance, VoxelLabels
 
@@ -377,14 +378,7 @@ def floor_columns(voxels: VoxelLabels, nodes: np.ndarray, name: str, prior: Size
     if cfg.floor_sheet_height <= 0 or tall is None or len(nodes) == 0 or \
             2.0 * cell > cfg.sheet_share * tall + 1e-9:
         return out
-    p = voxels.points[nodes]
-    ij = np.floor(p[:, :2] / cell + 0.5).astype(np.int64)
-    cols, col = np.unique(ij, axis=0, return_inverse=True)
-    col = col.reshape(-1)
-    top = np.full(col.max() + 1, -np.inf)
-    np.maximum.at(top, col, p[:, 2])
-    low = np.full(col.max() + 1, np.inf)
-    np.minimum.at(low, col, p[:, 2])
+    cols, col, low, top = column_heights(voxels.points[nodes], cell)
     flat = (top - low <= cell + 1e-9) & (top <= floor_z + cfg.floor_sheet_height + 1e-9)
     if flat.all() or not flat.any():
         return flat[col]

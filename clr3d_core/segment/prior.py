@@ -108,6 +108,22 @@ def footprint_cells(points: np.ndarray, cell: float, max_hole: float | None = No
     return np.argwhere(filled) + lo
 
 
+def column_heights(points: np.ndarray, cell: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The xy columns of lattice nodes ``points`` (n, 3) world, metres, on cells of side
+    ``cell`` centred on the nodes: (k, 2) int64 cells, (n,) int64 column of each point, and
+    (k,) lowest and highest z of each column."""
+    p = np.asarray(points, np.float64)
+    cells, col = np.unique(np.rint(p[:, :2] / cell).astype(np.int64), axis=0,
+                           return_inverse=True)
+    col = col.reshape(-1)
+    low = np.full(len(cells), np.inf)
+    top = np.full(len(cells), -np.inf)
+    np.minimum.at(low, col, p[:, 2])
+    np.maximum.at(top, col, p[:, 2])
+    return cells, col, low, top
+
+
 def footprint_area(points: np.ndarray, cell: float) -> float:
     """Footprint area in square metres of ``points`` (n, 3) world (see :func:`footprint_cells`)."""
     return float(len(footprint_cells(points, cell))) * cell * cell
