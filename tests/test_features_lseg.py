@@ -138,6 +138,7 @@ def test_two_step_training_and_weights_round_trip(tiny_dataset, tmp_path):
     assert meta["config"]["blocks"] == [0, 1, 1, 2, 1]
     assert meta["config"]["dilations"] == [1, 1, 1, 2, 1]
     assert meta["vocabulary"] == list(result.encoder.vocabulary)
+    assert meta["focal_px"] == 24.0   # 48 px views with a 90 degree field of view
     again = load_pixel_encoder(path)
     img = np.random.default_rng(1).integers(0, 256, (48, 48, 3), dtype=np.uint8)
     np.testing.assert_allclose(again.embed(img), result.encoder.embed(img), atol=1e-5)
@@ -188,9 +189,10 @@ def test_shipped_weights_segment_a_new_scene(tmp_path):
     assert scores.miou > MIN_MIOU
 
 
-# Margins below what the shipped weights score on this scene (mIoU 0.587, pixel accuracy 0.922;
-# the previous three weights scored 0.494 / 0.887, 0.482 / 0.880 and 0.333 / 0.868, randomly
-# initialised ones 0.0 / 0.0): the previous weights fail it.
+# Margins below what the shipped weights score on this scene (mIoU 0.623, pixel accuracy 0.931
+# at their training focal length; 0.587 / 0.922 with its 128 px views embedded as they are; the
+# previous three weights scored 0.494 / 0.887, 0.482 / 0.880 and 0.333 / 0.868 as they are,
+# randomly initialised ones 0.0 / 0.0): the previous weights fail it.
 MIN_PIXEL_ACCURACY = 0.87
 MIN_MIOU = 0.53
 

@@ -123,18 +123,20 @@ def get_extractor(name: str = DEFAULT_EXTRACTOR, **options: Any) -> PixelFeature
 
 
 def extractor_key(name: str) -> dict:
-    """What identifies the features extractor ``name`` gives, for cache keys: the size and
-    modification time of the shipped weights for ``lseg`` (so caches of pixel features are
-    rebuilt when the weights change), nothing for the extractors without weights."""
+    """What identifies the features extractor ``name`` gives, for cache keys: for ``lseg`` the
+    size and modification time of the shipped weights and the training focal length their
+    ``.json`` records (the input scale, :mod:`.lseg`), so caches of pixel features are rebuilt
+    when either changes; nothing for the extractors without weights."""
     if name != "lseg":
         return {}
-    from .lseg import shipped_weights_path
+    from .lseg import recorded_focal, shipped_weights_path
 
     path = shipped_weights_path()
     if not path.is_file():
         return {"weights": None}
     st = path.stat()
-    return {"weights_size": st.st_size, "weights_mtime_ns": st.st_mtime_ns}
+    return {"weights_size": st.st_size, "weights_mtime_ns": st.st_mtime_ns,
+            "focal_px": recorded_focal(path)}
 
 
 # ---------------------------------------------------------------------------------------------

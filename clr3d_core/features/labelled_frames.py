@@ -33,6 +33,7 @@ class LabelledFrame:
     image : (H, W, 3) uint8 RGB.
     instances : (H, W) int32 instance ids (0 = none).
     labels : instance id -> label of the frame's scene.
+    focal : the camera's focal length fx, pixels (None when unknown).
     """
 
     scene_id: str
@@ -40,6 +41,7 @@ class LabelledFrame:
     image: np.ndarray
     instances: np.ndarray
     labels: dict[int, str]
+    focal: float | None = None
 
     def label_index(self, vocabulary: Sequence[str]) -> np.ndarray:
         """(H, W) int64 index into ``vocabulary`` of each pixel's label, :data:`IGNORE` where the
@@ -69,7 +71,8 @@ def scene_frames(scene_dir: str | Path, every: int = 1) -> list[LabelledFrame]:
     if not labels:
         raise SceneError("the scene has no instance labels (semantic.json)", scene.root)
     sid = scene.ground_truth.scene_id if scene.ground_truth else scene.root.name
-    return [LabelledFrame(sid, f.name, load_image(f), load_semantic(f).astype(np.int32), labels)
+    return [LabelledFrame(sid, f.name, load_image(f), load_semantic(f).astype(np.int32), labels,
+                          float(f.intrinsics.fx))
             for f in scene.frames[::max(int(every), 1)]]
 
 

@@ -17,6 +17,15 @@ Weights ship as ``assets/models/lseg_pixel_encoder.pt`` (a ``torch.save`` of the
 read with ``torch.load(weights_only=True)``) with ``lseg_pixel_encoder.json`` beside it holding
 the :class:`PixelEncoderConfig`, the label vocabulary and the figures of the run that made them.
 They are made by ``clr3d train pixel-encoder`` (:mod:`.lseg_train`).
+
+**Input scale.** A convolutional encoder knows objects at the size in pixels it was trained on.
+The weights record the focal length of their training frames (``meta["focal_px"]``, pixels; 80
+for 160 px views with a 90 degree field of view), and :meth:`PixelEncoder.embed` given a frame's
+focal length first resizes the image by ``focal_px / focal``, so that a cup spans as many pixels
+as in training whatever the capture's resolution. With the shipped weights (``clr3d train score
+DATASET --split train``), 2D mIoU rises 0.436 -> 0.592 on 210 frames of 14 generated rooms at
+96x72 px and 0.459 -> 0.567 on 110 frames of 11 rooms at 256 px; of the scales tried (0.5-2x the
+image's size), the training focal length was the best or within 0.01 of it on both.
 """
 
 from __future__ import annotations
@@ -41,6 +50,9 @@ VERSION = 1
 WEIGHTS_ENV = "CLR3D_LSEG_WEIGHTS"
 """Environment variable naming other ``.pt`` weights for the ``lseg`` extractor."""
 
+SAME_SCALE = 0.02
+"""Input scales within this of 1 are not resized (:meth:`PixelEncoder.input_scale`)."""
+
 MEAN = (0.485, 0.456, 0.406)
 STD = (0.229, 0.224, 0.225)
 
@@ -56,6 +68,19 @@ def shipped_weights_path(name: str = "lseg_pixel_encoder.pt", env_var: str = WEI
     source_tree = Path(__file__).resolve().parents[2] / "assets" / "models" / name
     installed = Path(sys.prefix) / "share" / "clr3d" / "models" / name
     return source_tree if source_tree.is_file() or not installed.is_file() else installed
+
+
+def recorded_focal(path: str | Path) -> float | None:
+    """The training focal length ``focal_px`` the ``.json`` beside weights ``path`` records,
+    None when it records none or cannot be read (loading the weights reports that)."""
+    import json
+
+    try:
+        focal = json.loads(Path(path).with_suffix(".json").read_text(encoding="utf-8"))
+        focal = focal.get("focal_px") if isinstance(focal, dict) else None
+        return float(focal) if focal else None
+    except (OSError, UnicodeDecodeError, ValueError, TypeError):
+        return None
 
 
 @dataclass(frozen=True)
@@ -196,12 +221,31 @@ class PixelEncoder:
         """(B, 3, H, W) float [0, 1] tensor -> (B, D, ceil(H/4), ceil(W/4)) unit embeddings."""
         return self.module(rgb)
 
-    def embed(self, image: np.ndarray, out_hw: tuple[int, int] | None = None) -> np.ndarray:
+    @property
+    def focal_px(self) -> float | None:
+        """The focal length (pixels) of the frames these weights were trained on, None when
+        their file does not say (then images are embedded at their own size)."""
+        focal = self.meta.get("focal_px")
+        return float(focal) if focal else None
+
+    def input_scale(self, focal: float | None) -> float:
+        """The factor :meth:`embed` resizes an image taken at focal length ``focal`` (pixels)
+        by: ``focal_px / focal``, 1 when either is unknown or the two are within
+        :data:`SAME_SCALE`."""
+        if not focal or self.focal_px is None:
+            return 1.0
+        scale = self.focal_px / float(focal)
+        return 1.0 if abs(scale - 1.0) <= SAME_SCALE else scale
+
+    def embed(self, image: np.ndarray, out_hw: tuple[int, int] | None = None,
+              focal: float | None = None) -> np.ndarray:
         """Embeddings of one image.
 
         image : (H, W, 3) uint8 RGB.
         out_hw : size (h, w) of the returned map (bilinear resampling, then re-normalised); None
-            keeps the network's native 1/4 resolution.
+            keeps the network's 1/4 resolution of the (H, W) image.
+        focal : the camera's focal length in pixels (fx); the image is first resized by
+            :meth:`input_scale` (bilinear, antialiased when shrinking; see the module docstring).
         Returns (h, w, D) float32, L2-normalised per pixel.
         """
         import torch
@@ -209,6 +253,14 @@ class PixelEncoder:
 
         image = check_image(image)
         x = torch.from_numpy(image.copy()).permute(2, 0, 1)[None].float() / 255.0
+        scale = self.input_scale(focal)
+        if scale != 1.0:
+            height, width = image.shape[:2]
+            size = (max(round(height * scale), 32), max(round(width * scale), 32))
+            x = F.interpolate(x, size=size, mode="bilinear", align_corners=False,
+                              antialias=scale < 1.0)
+            if out_hw is None:
+                out_hw = output_size(height, width, self.stride)
         self.module.eval()
         with torch.no_grad():
             y = self.module(x)
@@ -298,6 +350,9 @@ class LsegExtractor:
 
     def extract(self, image: np.ndarray, frame=None, scene=None) -> np.ndarray:
         """image (H, W, 3) uint8 -> (ceil(H / stride), ceil(W / stride), 384) float32 unit
-        features (``frame`` and ``scene`` are not needed)."""
+        features. ``frame`` (a :class:`~clr3d_core.scene.structures.Frame`) gives the focal
+        length the image is rescaled by (:meth:`PixelEncoder.embed`); without it the image is
+        embedded at its own size. ``scene`` is not needed."""
         image = check_image(image)
-        return self.encoder.embed(image, output_size(*image.shape[:2], self.stride))
+        focal = frame.intrinsics.fx if frame is not None else None
+        return self.encoder.embed(image, output_size(*image.shape[:2], self.stride), focal)

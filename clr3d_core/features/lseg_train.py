@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -350,6 +350,7 @@ def train_pixel_encoder(datasets: Sequence[str | Path], cfg: TrainConfig | None 
             break
     train_s = time.perf_counter() - t0
     net.eval()
+    enc.meta["focal_px"] = training_focal(frames)
     figures = {
         "datasets": [str(Path(d)) for d in datasets],
         "train_splits": list(cfg.train_splits),
@@ -388,6 +389,22 @@ def train_pixel_encoder(datasets: Sequence[str | Path], cfg: TrainConfig | None 
     return TrainResult(enc, figures, scores)
 
 
+def training_focal(frames: Sequence[LabelledFrame]) -> float | None:
+    """The focal length (pixels) the weights trained on ``frames`` are recorded with
+    (``meta["focal_px"]``, :mod:`.lseg`): the frames' median fx, None when a frame's is unknown.
+    """
+    focals = [f.focal for f in frames]
+    if not focals or any(f is None for f in focals):
+        return None
+    return float(np.median(np.asarray(focals, np.float64)))
+
+
+def frame_embedder(encoder: PixelEncoder) -> Callable[[LabelledFrame], np.ndarray]:
+    """frame -> (h, w, D) embeddings of its image at the encoder's input scale for its camera
+    (:meth:`PixelEncoder.embed`), as the ``lseg`` extractor embeds scene frames."""
+    return lambda f: encoder.embed(f.image, focal=f.focal)
+
+
 def evaluate_pixel_encoder(encoder: PixelEncoder, frames: Sequence[LabelledFrame],
                            text_encoder=None,
                            vocabulary: Sequence[str] | None = None) -> SegmentationScores:
@@ -403,7 +420,7 @@ def evaluate_pixel_encoder(encoder: PixelEncoder, frames: Sequence[LabelledFrame
     vocab = tuple(vocabulary) if vocabulary is not None else \
         tuple(sorted(set(encoder.vocabulary) | set(vocabulary_of(frames))))
     text = np.asarray(text_encoder.encode(list(vocab)), np.float32)
-    return score_frames(encoder.embed, text, vocab, frames)
+    return score_frames(frame_embedder(encoder), text, vocab, frames)
 
 
 def score_pixel_encoder(datasets: Sequence[str | Path], weights: str | Path | None = None,
@@ -430,7 +447,7 @@ def score_pixel_encoder(datasets: Sequence[str | Path], weights: str | Path | No
         raise InputError(f"no frames in split {split!r}", datasets[0] if datasets else None)
     vocab = tuple(sorted(set(enc.vocabulary) | set(vocabulary_of(frames))))
     text = np.asarray(text_encoder.encode(list(vocab)), np.float32)
-    scores, pooled = score_and_pool(enc.embed, text, vocab, frames)
+    scores, pooled = score_and_pool(frame_embedder(enc), text, vocab, frames)
     syn = synonym_top1(pooled, vocab, text_encoder.encode)
     return {**scores.to_dict(), "synonym_top1": syn["top1"], "synonym_pairs": syn["pairs"],
             "label_top1": syn["label_top1"],

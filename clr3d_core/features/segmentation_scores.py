@@ -74,17 +74,18 @@ def scores_from_confusion(conf: np.ndarray, vocabulary: Sequence[str],
     return SegmentationScores(miou, acc, per, frames)
 
 
-def score_frames(features_of: Callable[[np.ndarray], np.ndarray], text: np.ndarray,
+def score_frames(features_of: Callable[[LabelledFrame], np.ndarray], text: np.ndarray,
                  vocabulary: Sequence[str], frames: Sequence[LabelledFrame]) -> SegmentationScores:
     """Segment every frame against ``vocabulary`` and score it.
 
-    features_of : image (H, W, 3) uint8 -> (h, w, D) pixel features (any h, w).
+    features_of : a frame (its (H, W, 3) uint8 image and camera) -> (h, w, D) pixel features
+        (any h, w).
     text : (K, D) embeddings of ``vocabulary`` (K labels).
     """
     return score_and_pool(features_of, text, vocabulary, frames)[0]
 
 
-def score_and_pool(features_of: Callable[[np.ndarray], np.ndarray], text: np.ndarray,
+def score_and_pool(features_of: Callable[[LabelledFrame], np.ndarray], text: np.ndarray,
                    vocabulary: Sequence[str], frames: Sequence[LabelledFrame]
                    ) -> tuple[SegmentationScores, dict[str, np.ndarray]]:
     """:func:`score_frames`, plus each label's mean pixel feature.
@@ -96,7 +97,7 @@ def score_and_pool(features_of: Callable[[np.ndarray], np.ndarray], text: np.nda
     conf = np.zeros((n, n), np.int64)
     sums: np.ndarray | None = None
     for f in frames:
-        feats = np.asarray(features_of(f.image), np.float32)
+        feats = np.asarray(features_of(f), np.float32)
         target = f.label_index(vocabulary)
         pred = label_map(feats, text, f.image.shape[:2])
         conf += confusion(pred, target, n)
