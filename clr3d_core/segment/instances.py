@@ -373,7 +373,7 @@ def floor_columns(voxels: VoxelLabels, nodes: np.ndarray, name: str, prior: Size
     off (``floor_sheet_height`` 0), the prior knows no height for the category, or the
     category is less than ``1 / cfg.sheet_share`` times taller than two levels."""
     cell = voxels.voxel_size
-    tall = prior.tall(name) if prior.knows(name) else None
+    tall = prior.tall(name)
     out = np.zeros(len(nodes), bool)
     if cfg.floor_sheet_height <= 0 or tall is None or len(nodes) == 0 or \
             2.0 * cell > cfg.sheet_share * tall + 1e-9:
@@ -398,7 +398,7 @@ def fits_tall(height: float, label: str, prior: SizePrior, cfg: SegmentConfig,
     category's tallest usual height (:meth:`~clr3d_core.segment.prior.SizePrior.tall`) grown by
     ``cfg.label_spread`` voxels at top and bottom. True when the prior knows no height or the
     rule is off (``height_margin`` 0)."""
-    tall = prior.tall(label) if prior.knows(label) else None
+    tall = prior.tall(label)
     if tall is None or cfg.height_margin <= 0:
         return True
     return height <= cfg.height_margin * (tall + 2.0 * cfg.label_spread * cell)
@@ -508,7 +508,7 @@ def merge_stacked(voxels: VoxelLabels, frags: list[np.ndarray], name: str, prior
 
     frags : node index arrays into ``voxels``, one per fragment. Returns the merged list.
     """
-    tall = prior.tall(name) if prior.knows(name) else None
+    tall = prior.tall(name)
     if len(frags) < 2 or tall is None or cfg.height_margin <= 0:
         return frags
     cell = voxels.voxel_size

@@ -247,10 +247,11 @@ class SizePrior:
         return 0 < self.counts.get(label, FEW) < FEW
 
     def tall(self, label: str) -> float | None:
-        """The largest usual height of ``label``, metres, None when not measured; like
-        :meth:`big`, a category measured fewer than :data:`FEW` times gets at least ``spread``
-        times its tallest seen (one or two instances are no more than a median)."""
-        tall = self.tallest.get(label)
+        """The largest usual height of ``label``, metres, None when not measured or the prior
+        does not know the label (:meth:`knows`); like :meth:`big`, a category measured fewer
+        than :data:`FEW` times gets at least ``spread`` times its tallest seen (one or two
+        instances are no more than a median)."""
+        tall = self.tallest.get(label) if self.knows(label) else None
         if tall is not None and self._few(label):
             tall *= self.spread
         return tall
