@@ -107,3 +107,19 @@ def test_training_focal_is_the_median_and_unknown_when_a_frame_lacks_one():
     assert training_focal([frame(80.0), frame(48.0), frame(128.0)]) == 80.0
     assert training_focal([frame(80.0), frame(None)]) is None
     assert training_focal([]) is None
+
+
+def test_the_extractor_says_once_that_it_resizes(tmp_path, caplog):
+    import logging
+
+    path = tmp_path / "w.pt"
+    PixelEncoder(TINY, ("cup",), {"focal_px": 40.0}).save(path)
+    ext = get_extractor("lseg", weights=path, stride=2, text_encoder=HashTextEncoder())
+    img = np.zeros((48, 64, 3), np.uint8)
+    with caplog.at_level(logging.INFO, logger="clr3d_core.features.lseg"):
+        for _ in range(3):
+            ext.extract(img, _frame(20.0, 64, 48))
+        ext.extract(img, _frame(40.0, 64, 48))
+    said = [r.getMessage() for r in caplog.records if "resized" in r.getMessage()]
+    assert said == ["lseg: frames with focal length 20.0 px are resized by 2.000 to the 40.0 px "
+                    "the encoder was trained at"]

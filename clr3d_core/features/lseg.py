@@ -334,6 +334,7 @@ class LsegExtractor:
                              f"{DIM}-d", path)
         self.stride = check_stride(stride)
         self._text = text_encoder
+        self._logged_focals: set[float] = set()
 
     @property
     def vocabulary(self) -> tuple[str, ...]:
@@ -355,4 +356,9 @@ class LsegExtractor:
         embedded at its own size. ``scene`` is not needed."""
         image = check_image(image)
         focal = frame.intrinsics.fx if frame is not None else None
+        scale = self.encoder.input_scale(focal)
+        if scale != 1.0 and focal not in self._logged_focals:
+            self._logged_focals.add(focal)
+            log.info("lseg: frames with focal length %.1f px are resized by %.3f to the %.1f px "
+                     "the encoder was trained at", focal, scale, self.encoder.focal_px)
         return self.encoder.embed(image, output_size(*image.shape[:2], self.stride), focal)
