@@ -70,15 +70,19 @@ def shipped_weights_path(name: str = "lseg_pixel_encoder.pt", env_var: str = WEI
     return source_tree if source_tree.is_file() or not installed.is_file() else installed
 
 
+def _focal_of(meta: object) -> float | None:
+    """The ``focal_px`` a weights file's metadata records, None when it records none."""
+    focal = meta.get("focal_px") if isinstance(meta, dict) else None
+    return float(focal) if focal else None
+
+
 def recorded_focal(path: str | Path) -> float | None:
     """The training focal length ``focal_px`` the ``.json`` beside weights ``path`` records,
     None when it records none or cannot be read (loading the weights reports that)."""
     import json
 
     try:
-        focal = json.loads(Path(path).with_suffix(".json").read_text(encoding="utf-8"))
-        focal = focal.get("focal_px") if isinstance(focal, dict) else None
-        return float(focal) if focal else None
+        return _focal_of(json.loads(Path(path).with_suffix(".json").read_text(encoding="utf-8")))
     except (OSError, UnicodeDecodeError, ValueError, TypeError):
         return None
 
@@ -225,8 +229,7 @@ class PixelEncoder:
     def focal_px(self) -> float | None:
         """The focal length (pixels) of the frames these weights were trained on, None when
         their file does not say (then images are embedded at their own size)."""
-        focal = self.meta.get("focal_px")
-        return float(focal) if focal else None
+        return _focal_of(self.meta)
 
     def input_scale(self, focal: float | None) -> float:
         """The factor :meth:`embed` resizes an image taken at focal length ``focal`` (pixels)
@@ -245,7 +248,8 @@ class PixelEncoder:
         out_hw : size (h, w) of the returned map (bilinear resampling, then re-normalised); None
             keeps the network's 1/4 resolution of the (H, W) image.
         focal : the camera's focal length in pixels (fx); the image is first resized by
-            :meth:`input_scale` (bilinear, antialiased when shrinking; see the module docstring).
+            :meth:`input_scale` (bilinear, antialiased when shrinking, at least 32 px a side;
+            see the module docstring).
         Returns (h, w, D) float32, L2-normalised per pixel.
         """
         import torch
