@@ -16,7 +16,9 @@ def add_parsers(sub) -> None:
                        help="the 'lseg' pixel encoder, against MiniLM text embeddings of labels",
                        description="Train the 'lseg' pixel encoder on generated datasets with "
                                    "LSeg's per-pixel softmax over label text embeddings; score it "
-                                   "on the held-out split.")
+                                   "on the held-out split. The .json records the training "
+                                   "frames' median focal length (focal_px): the 'lseg' "
+                                   "extractor resizes every frame to it before the network.")
     q.add_argument("datasets", nargs="+", metavar="DATASET",
                    help="dataset folders written by 'clr3d dataset'")
     q.add_argument("--out", default="lseg_pixel_encoder.pt",
