@@ -77,6 +77,16 @@ def read_model_files(path: str | Path, fmt: str, version: int, missing_hint: str
     return meta, state
 
 
+def read_metadata(path: str | Path) -> dict:
+    """The ``.json`` beside weights ``path``, or ``{}`` when it is missing or not a JSON object
+    (for cache keys, read without loading the weights; loading them reports what is wrong)."""
+    try:
+        meta = json.loads(Path(path).with_suffix(".json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return {}
+    return meta if isinstance(meta, dict) else {}
+
+
 def load_state(net, state: dict, path: str | Path) -> None:
     """``net.load_state_dict(state)``; a mismatch becomes an :class:`InputError` on ``path``."""
     try:

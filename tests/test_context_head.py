@@ -216,6 +216,24 @@ def test_corruption_swaps_in_neighbour_features_and_stays_unit(text):
     np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-5)
 
 
+def test_trainer_writes_the_guard_of_the_prior_small_labels(text):
+    from clr3d_core.segment.prior import default_prior
+
+    rng = np.random.default_rng(0)
+    samples = [_synthetic_scene(rng, text, f"s{i}") for i in range(2)]
+    side = default_prior().side
+    cut = (side["coffee table"] + side["table"]) / 2  # guards the coffee table, not the table
+    base = dict(head=ContextHeadConfig(feature_dim=D, hidden=8), iterations=1,
+                scenes_per_step=1, val_fraction=0.0, threads=1)
+    head = train_context_head(samples, HeadTrainConfig(**base, guard_side=cut), text=text).head
+    assert head.meta["guard"]["labels"] == ["coffee table"]
+    assert head.guard.min_probability == HeadTrainConfig().guard_probability
+    off = train_context_head(samples, HeadTrainConfig(**base, guard_side=0.0), text=text).head
+    assert "guard" not in off.meta and off.guard is None
+    with pytest.raises(InputError, match="guard_side"):
+        HeadTrainConfig(guard_side=-1.0)
+
+
 def test_named_validation_scenes_are_held_back_whatever_the_sample_set(text):
     rng = np.random.default_rng(0)
     samples = [_synthetic_scene(rng, text, f"s{i}") for i in range(6)]

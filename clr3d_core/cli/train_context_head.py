@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from ..grounding.head_guard import GUARD_SIDE_M
 from .command import ProgressBar, add_json_flag, weights_out
 
 
@@ -47,6 +48,10 @@ def add_parsers(sub) -> None:
     q.add_argument("--val-scene", action="append", default=[], metavar="NAME",
                    help="a scene (folder name) held back for validation instead of a random "
                         "tenth; repeatable")
+    q.add_argument("--guard-side", type=float, default=GUARD_SIDE_M, metavar="M",
+                   help="at inference the head may not take a small label from a superpoint "
+                        "whose pooled feature names it: the labels whose usual long side in the "
+                        "size prior is at most M metres (0: no guard; default: %(default)s)")
     q.add_argument("--seed", type=int, default=0, help="seed")
     q.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: default)")
     q.add_argument("--force", action="store_true", help="replace existing weights")
@@ -74,7 +79,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                           lr=args.lr, seed=args.seed, threads=args.threads,
                           neighbour_swap=args.neighbour_swap, text_mix=args.text_mix,
                           field_iterations=args.field_iterations,
-                          val_scenes=tuple(args.val_scene))
+                          val_scenes=tuple(args.val_scene), guard_side=args.guard_side)
     scenes = training_scene_dirs(args.datasets, args.held_out)
     if args.max_scenes:
         scenes = scenes[:args.max_scenes]

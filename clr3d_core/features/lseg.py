@@ -79,11 +79,11 @@ def _focal_of(meta: object) -> float | None:
 def recorded_focal(path: str | Path) -> float | None:
     """The training focal length ``focal_px`` the ``.json`` beside weights ``path`` records,
     None when it records none or cannot be read (loading the weights reports that)."""
-    import json
+    from ..model_files import read_metadata
 
     try:
-        return _focal_of(json.loads(Path(path).with_suffix(".json").read_text(encoding="utf-8")))
-    except (OSError, UnicodeDecodeError, ValueError, TypeError):
+        return _focal_of(read_metadata(path))
+    except (TypeError, ValueError):
         return None
 
 

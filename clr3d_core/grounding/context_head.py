@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -255,6 +256,22 @@ class ContextHead:
         self.meta = dict(meta or {})
         self.path: Path | None = None
 
+    @property
+    def guard(self):
+        """The :class:`~clr3d_core.grounding.head_guard.SmallObjectGuard` its metadata's
+        ``"guard"`` entry describes, or None (applied unguarded)."""
+        from .head_guard import SmallObjectGuard
+
+        return SmallObjectGuard.from_meta(self.meta.get("guard"))
+
+    @property
+    def vocabulary(self) -> tuple[str, ...]:
+        """The labels it was trained on (metadata ``"vocabulary"``; the default vocabulary
+        when absent)."""
+        from .concepts import default_vocabulary
+
+        return tuple(self.meta.get("vocabulary") or default_vocabulary())
+
     def tensors(self, inputs: SuperpointInputs):
         """The torch tensors of ``inputs`` for :attr:`module`."""
         import torch
@@ -347,23 +364,45 @@ def resolve_head(spec: str | Path | None = "default") -> ContextHead | None:
 
 
 def head_key(head: ContextHead | None) -> dict:
-    """JSON cache-key entry naming ``head`` by its weights' digest (None: no head)."""
+    """JSON cache-key entry naming ``head`` by its weights' digest and its guard (None: no
+    head)."""
     if head is None:
         return {"context_head": None}
     digest = weights_digest(head.path) if head.path is not None else "unsaved"
-    return {"context_head": digest}
+    return _key(digest, head.meta.get("guard"))
+
+
+def _key(digest: str, guard: dict | None) -> dict:
+    return {"context_head": digest} if guard is None else {"context_head": digest,
+                                                           "head_guard": guard}
 
 
 def default_head_key(features: str = "lseg") -> dict:
     """:func:`head_key` of the head that ``head="default"`` applies to ``features`` (the shipped
-    weights when present; only ``lseg`` features are refined), without loading it."""
+    weights when present; only ``lseg`` features are refined), reading only its metadata."""
+    from ..model_files import read_metadata
+
     if features != "lseg":
         return {}
     path = shipped_head_path()
-    return {"context_head": weights_digest(path) if path.is_file() else None}
+    if not path.is_file():
+        return {"context_head": None}
+    return _key(weights_digest(path), read_metadata(path).get("guard"))
 
 
-def refine_voxel_features(head: ContextHead, ctx: VoxelContext) -> np.ndarray:
+def refine_voxel_features(head: ContextHead, ctx: VoxelContext,
+                          embed: Callable[[Sequence[str]], np.ndarray]) -> np.ndarray:
     """(M, D) float32 per-voxel features: every voxel takes its superpoint's refined unit
-    feature (:meth:`ContextHead.refine` of :func:`superpoint_inputs`)."""
-    return head.refine(superpoint_inputs(ctx))[ctx.segment]
+    feature (:meth:`ContextHead.refine` of :func:`superpoint_inputs`), or its pooled one where
+    the head's guard keeps it (:class:`~clr3d_core.grounding.head_guard.SmallObjectGuard`;
+    ``embed``: words -> (K, D) unit text embeddings of the pixel features' text space)."""
+    inputs = superpoint_inputs(ctx)
+    out = head.refine(inputs)
+    guard = head.guard
+    if guard is not None:
+        kept = guard.keep(inputs.features, out, head.vocabulary, embed)
+        out[kept] = inputs.features[kept]
+        if kept.any():
+            log.debug("the head's guard kept the pooled small-object label of %d of %d "
+                      "superpoints", int(kept.sum()), len(kept))
+    return out[ctx.segment]

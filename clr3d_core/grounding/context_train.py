@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..jobs import CancelToken, Progress, check
+from .head_guard import GUARD_MIN_PROBABILITY, GUARD_SIDE_M, guard_from_prior
 from .context_head import (ContextHead, ContextHeadConfig, SuperpointInputs, VoxelContext,
                            superpoint_inputs, voxel_context)
 
@@ -72,12 +73,19 @@ class HeadTrainConfig:
         "help": "field iterations (preset 'fast') for scenes without a field; the same as at "
                 "test time"})
     stride: int = field(default=2, metadata={"help": "pixel-feature stride"})
+    guard_side: float = field(default=GUARD_SIDE_M, metadata={
+        "help": "labels whose usual long side in the size prior is at most this (metres) are "
+                "guarded at inference (:mod:`clr3d_core.grounding.head_guard`; 0: no guard)"})
+    guard_probability: float = field(default=GUARD_MIN_PROBABILITY, metadata={
+        "help": "pooled softmax probability a guarded label needs to be kept"})
 
     def __post_init__(self) -> None:
         if self.iterations < 1 or self.scenes_per_step < 1:
             raise InputError("iterations and scenes_per_step must be at least 1")
         if not self.lr > 0 or not self.temperature > 0:
             raise InputError("lr and temperature must be positive")
+        if not self.guard_side >= 0:
+            raise InputError(f"guard_side must be >= 0, got {self.guard_side}")
         for name in ("feature_dropout", "val_fraction", "neighbour_swap", "text_mix"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise InputError(f"{name} must lie in [0, 1), got {getattr(self, name)}")
@@ -425,6 +433,11 @@ def train_context_head(samples: Sequence[SceneSample], cfg: HeadTrainConfig | No
                           "scenes": [samples[i].name for i in order[:n_val]]}
     head.meta = {"vocabulary": list(vocab), "figures": figures,
                  "train_config": {k: v for k, v in vars(cfg).items() if k != "head"}}
+    if cfg.guard_side > 0:
+        from ..segment.prior import default_prior
+
+        head.meta["guard"] = guard_from_prior(vocab, default_prior().side, cfg.guard_side,
+                                              cfg.guard_probability, cfg.temperature).to_meta()
     return HeadTrainResult(head, figures)
 
 
