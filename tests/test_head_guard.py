@@ -105,6 +105,10 @@ def test_the_guard_is_part_of_the_cache_key(tmp_path):
     meta["guard"]["min_probability"] = 0.5
     (tmp_path / "guarded.json").write_text(json.dumps(meta))
     assert head_key(load_context_head(tmp_path / "guarded.pt")) != kg
+    meta["guard"] = {"labels": "cup"}
+    (tmp_path / "guarded.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match=r"guarded\.json.*'labels' list"):
+        load_context_head(tmp_path / "guarded.pt")
 
 
 def test_default_key_reads_the_shipped_guard_without_loading(tmp_path, monkeypatch):

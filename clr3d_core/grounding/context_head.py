@@ -34,10 +34,14 @@ import logging
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import InputError
+
+if TYPE_CHECKING:
+    from .head_guard import SmallObjectGuard
 
 log = logging.getLogger(__name__)
 
@@ -257,7 +261,7 @@ class ContextHead:
         self.path: Path | None = None
 
     @property
-    def guard(self):
+    def guard(self) -> "SmallObjectGuard | None":
         """The :class:`~clr3d_core.grounding.head_guard.SmallObjectGuard` its metadata's
         ``"guard"`` entry describes, or None (applied unguarded)."""
         from .head_guard import SmallObjectGuard
@@ -333,6 +337,12 @@ def load_context_head(path: str | Path | None = None) -> ContextHead:
                        {k: v for k, v in meta.items() if k not in ("format", "version",
                                                                    "config")})
     load_state(head.module, state, path)
+    from .head_guard import SmallObjectGuard
+
+    try:  # a malformed guard entry is refused on loading, not at the first refinement
+        SmallObjectGuard.from_meta(head.meta.get("guard"))
+    except InputError as exc:
+        raise InputError(str(exc), path.with_suffix(".json")) from None
     head.module.eval()
     head.path = path
     return head
