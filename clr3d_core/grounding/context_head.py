@@ -413,6 +413,6 @@ def refine_voxel_features(head: ContextHead, ctx: VoxelContext,
         kept = guard.keep(inputs.features, out, head.vocabulary, embed)
         out[kept] = inputs.features[kept]
         if kept.any():
-            log.debug("the head's guard kept the pooled small-object label of %d of %d "
+            log.info("the head's guard kept the pooled small-object label of %d of %d "
                       "superpoints", int(kept.sum()), len(kept))
     return out[ctx.segment]
