@@ -23,7 +23,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="field iterations when the scene has no field yet (preset 'fast')")
     p.add_argument("--head", default="default", metavar="default|none|WEIGHTS",
                    help="3D context head refining pooled lseg features: 'default' the shipped "
-                        "weights when present, 'none' the pooled features, or a .pt path")
+                        "weights when present, 'none' the pooled features, or a .pt path (a "
+                        "head applies the small-object guard its .json records)")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
 
 

@@ -82,7 +82,8 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--head", default="default", metavar="default|none|WEIGHTS",
                         help="3D context head refining pooled lseg features: 'default' the "
                              "shipped weights when present, 'none' the pooled features (the "
-                             "ablation), or a .pt weights path")
+                             "ablation), or a .pt weights path (a head applies the "
+                             "small-object guard its .json records)")
 
 
 def _gt_voxel_labels(scene, points: np.ndarray, voxel: float, vocab: list[str]) -> np.ndarray:
