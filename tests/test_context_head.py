@@ -232,6 +232,8 @@ def test_trainer_writes_the_guard_of_the_prior_small_labels(text):
     assert "guard" not in off.meta and off.guard is None
     with pytest.raises(InputError, match="guard_side"):
         HeadTrainConfig(guard_side=-1.0)
+    with pytest.raises(InputError, match="guard_probability"):
+        HeadTrainConfig(guard_probability=1.5)
 
 
 def test_named_validation_scenes_are_held_back_whatever_the_sample_set(text):

@@ -27,9 +27,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..jobs import CancelToken, Progress, check
-from .head_guard import GUARD_MIN_PROBABILITY, GUARD_SIDE_M, guard_from_prior
 from .context_head import (ContextHead, ContextHeadConfig, SuperpointInputs, VoxelContext,
                            superpoint_inputs, voxel_context)
+from .head_guard import GUARD_MIN_PROBABILITY, GUARD_SIDE_M, guard_from_prior
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +75,8 @@ class HeadTrainConfig:
     stride: int = field(default=2, metadata={"help": "pixel-feature stride"})
     guard_side: float = field(default=GUARD_SIDE_M, metadata={
         "help": "labels whose usual long side in the size prior is at most this (metres) are "
-                "guarded at inference (:mod:`clr3d_core.grounding.head_guard`; 0: no guard)"})
+                "guarded at inference (the small-object guard written into the head's json; 0: no "
+                "guard)"})
     guard_probability: float = field(default=GUARD_MIN_PROBABILITY, metadata={
         "help": "pooled softmax probability a guarded label needs to be kept"})
 
@@ -86,6 +87,9 @@ class HeadTrainConfig:
             raise InputError("lr and temperature must be positive")
         if not self.guard_side >= 0:
             raise InputError(f"guard_side must be >= 0, got {self.guard_side}")
+        if not 0.0 <= self.guard_probability <= 1.0:
+            raise InputError(f"guard_probability must lie in [0, 1], got "
+                             f"{self.guard_probability}")
         for name in ("feature_dropout", "val_fraction", "neighbour_swap", "text_mix"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise InputError(f"{name} must lie in [0, 1), got {getattr(self, name)}")

@@ -33,8 +33,9 @@ GUARD_SIDE_M = 0.4
 """Largest usual long side (metres) of a footprint whose category the guard protects."""
 
 GUARD_MIN_PROBABILITY = 0.3
-"""Default pooled softmax probability of a small label above which the guard keeps it (chosen
-on training scenes: 0.0, 0.15, 0.3 and 0.6 were tried, 0.3 answered the most questions)."""
+"""Default pooled softmax probability of a small label above which the guard keeps it, chosen on
+decision scenes, never a test split (``assets/models/README.md``, context head): 0.0, 0.15, 0.3
+and 0.6 were compared on grounding and 0.0 and 0.3 on questions; 0.3 was the best of both."""
 
 
 @dataclass(frozen=True)
