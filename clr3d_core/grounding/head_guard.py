@@ -37,6 +37,10 @@ GUARD_MIN_PROBABILITY = 0.3
 decision scenes, never a test split (``assets/models/README.md``, context head): 0.0, 0.15, 0.3
 and 0.6 were compared on grounding and 0.0 and 0.3 on questions; 0.3 was the best of both."""
 
+GUARD_TEMPERATURE = 0.07
+"""Softmax temperature of the guard's probability when a head records none (the context head's
+and the pixel encoder's training temperature)."""
+
 
 @dataclass(frozen=True)
 class SmallObjectGuard:
@@ -49,7 +53,7 @@ class SmallObjectGuard:
 
     labels: tuple[str, ...]
     min_probability: float = GUARD_MIN_PROBABILITY
-    temperature: float = 0.07
+    temperature: float = GUARD_TEMPERATURE
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.min_probability <= 1.0:
@@ -73,7 +77,7 @@ class SmallObjectGuard:
                              f"'labels' list, got {meta!r}")
         return cls(tuple(str(w) for w in meta["labels"]),
                    float(meta.get("min_probability", GUARD_MIN_PROBABILITY)),
-                   float(meta.get("temperature", 0.07)))
+                   float(meta.get("temperature", GUARD_TEMPERATURE)))
 
     def keep(self, pooled: np.ndarray, refined: np.ndarray, vocabulary: Sequence[str],
              embed: Callable[[Sequence[str]], np.ndarray]) -> np.ndarray:
@@ -99,7 +103,7 @@ class SmallObjectGuard:
 def guard_from_prior(vocabulary: Sequence[str], side: dict[str, float],
                      side_m: float = GUARD_SIDE_M,
                      min_probability: float = GUARD_MIN_PROBABILITY,
-                     temperature: float = 0.07) -> SmallObjectGuard:
+                     temperature: float = GUARD_TEMPERATURE) -> SmallObjectGuard:
     """The guard of the labels of ``vocabulary`` whose median long side in ``side`` (label ->
     metres, :attr:`~clr3d_core.segment.prior.SizePrior.side`) is at most ``side_m``;
     ``temperature``: the head's training softmax temperature."""
