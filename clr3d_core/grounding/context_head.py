@@ -414,5 +414,5 @@ def refine_voxel_features(head: ContextHead, ctx: VoxelContext,
         out[kept] = inputs.features[kept]
         if kept.any():
             log.info("the head's guard kept the pooled small-object label of %d of %d "
-                      "superpoints", int(kept.sum()), len(kept))
+                     "superpoints", int(kept.sum()), len(kept))
     return out[ctx.segment]
