@@ -14,7 +14,10 @@
   (:mod:`.boxes`), so that labels bleeding across a contact do not lift a support's top, and
   a category with a top surface knows the height most of its columns end at, for the contact
   relations;
-  with ``lseg`` labels, each instance's likeness to every label (:mod:`.likeness`);
+  with ``lseg`` labels, an object standing on such a support but read under the support's
+  label (a cup on a coffee table read as "coffee table") becomes an instance of its own when it
+  rises above the support's surface apart from every other instance (:mod:`.resting`), and
+  each instance gets its likeness to every label (:mod:`.likeness`);
 * **mesh**: the field's iso-surface where the depth frames saw a surface
   (:func:`clr3d_core.field.extract_mesh` with the seen mask), each vertex given the concept,
   instance and room of the nearest labelled voxel within ``1.5`` voxels (a vertex farther from
@@ -24,15 +27,17 @@
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 
 import numpy as np
 
-from ..datagen.catalog import top_surface_categories
+from ..datagen.catalog import categories_for, top_surface_categories
 from ..errors import InputError
 from ..jobs import CancelToken, Progress, check
 from ..reason.sceneview import Instance, Room
 from .boxes import instance_boxes, surface_heights
-from .likeness import lseg_likeness
+from .likeness import instance_likeness, lseg_probabilities
+from .resting import resting_label, resting_pieces
 from .rooms import GENERIC_ROOM, infer_room_type
 from .store import FEATURES, load_prepared, save_prepared
 from .structures import LabelledMesh, PreparedScene
@@ -80,14 +85,19 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     node_instance = np.full(vox.n, -1, np.int64)
     for inst in seg.instances:
         node_instance[inst.nodes] = inst.id
-    boxes = instance_boxes(vox.points, node_instance, vox.voxel_size)
     tops = top_surface_categories()
-    surface = surface_heights(vox.points, node_instance, vox.voxel_size,
-                              [i.id for i in seg.instances if i.label in tops])
-    instances = tuple(Instance(i.id, i.label, i.room, *boxes.get(i.id, (i.box_min, i.box_max)),
-                               vox.points[i.nodes], surface.get(i.id)) for i in seg.instances)
-    rooms = tuple(Room(r.id, infer_room_type(instances[k].label for k in r.instance_ids
-                                             if k < len(instances)),
+    supports = [i.id for i in seg.instances if i.label in tops]
+    members = {i.id: (i.label, i.room, i.nodes) for i in seg.instances}
+    probs = lseg_probabilities(scene, vox.points, vox.label_names) if features == "lseg" else None
+    if probs is not None:
+        vox = _split_resting(vox, probs, node_instance, members, supports)
+    boxes = instance_boxes(vox.points, node_instance, vox.voxel_size)
+    surface = surface_heights(vox.points, node_instance, vox.voxel_size, supports)
+    seg_boxes = {i.id: (i.box_min, i.box_max) for i in seg.instances}
+    instances = tuple(Instance(k, label, room, *boxes.get(k, seg_boxes.get(k)),
+                               vox.points[nodes], surface.get(k))
+                      for k, (label, room, nodes) in sorted(members.items()))
+    rooms = tuple(Room(r.id, infer_room_type(i.label for i in instances if i.room == r.id),
                        tuple((float(x), float(y)) for x, y in r.polygon))
                   for r in seg.rooms)
     check(cancel)
@@ -95,14 +105,37 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     notes = (*ls.notes, f"{len(instances)} instances ({method}), {len(rooms)} rooms "
                         f"({', '.join(r.type for r in rooms) or 'none'}), mesh of "
                         f"{mesh.n_faces} faces")
-    likeness = (lseg_likeness(scene, vox.points, vox.label_names, node_instance,
-                              len(instances)) if features == "lseg" else None)
+    likeness = (instance_likeness(probs, node_instance, len(instances))
+                if probs is not None else None)
     prepared = PreparedScene(scene.root, features, method, vox.points, vox.voxel_size,
                              vox.labels, vox.label_names, node_instance, instances, rooms, mesh,
                              notes, likeness)
     save_prepared(prepared)
     log.info("prepared %s: %s", scene.root, notes[-1])
     return prepared
+
+
+def _split_resting(vox, probs: np.ndarray, node_instance: np.ndarray, members: dict,
+                   supports: list[int]):
+    """Make each piece of a support that is an object standing on it an instance of its own
+    (:mod:`.resting`), labelled by ``probs`` (M, K) over the categories that stand on furniture.
+    Updates ``node_instance`` (M,) and ``members`` (id -> (label, room, (n,) nodes)) in place;
+    returns the voxels with the pieces' nodes relabelled."""
+    labels = vox.labels.copy()
+    surface = surface_heights(vox.points, node_instance, vox.voxel_size, supports)
+    on_top = categories_for("surface")
+    for sid, nodes in resting_pieces(vox.points, node_instance, vox.voxel_size, surface):
+        k = resting_label(probs[nodes], vox.label_names, on_top)
+        if k < 0:
+            continue
+        label, room, own = members[sid]
+        new = len(members)
+        members[sid] = (label, room, np.setdiff1d(own, nodes))
+        members[new] = (vox.label_names[k], room, nodes)
+        node_instance[nodes], labels[nodes] = new, k
+        log.info("an object on %s %d, read under its label, is %s %d (%d voxels)", label, sid,
+                 vox.label_names[k], new, len(nodes))
+    return replace(vox, labels=labels)
 
 
 def _labelled_mesh(scene, vox, node_instance: np.ndarray, plan) -> LabelledMesh:

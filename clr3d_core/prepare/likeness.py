@@ -17,6 +17,7 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
+
 def instance_likeness(probabilities: np.ndarray, node_instance: np.ndarray,
                       n_instances: int) -> np.ndarray:
     """(n_instances, K) float32 mean of ``probabilities`` (M, K) over the voxels of each
@@ -33,13 +34,12 @@ def instance_likeness(probabilities: np.ndarray, node_instance: np.ndarray,
     return (sums / np.maximum(counts, 1)[:, None]).astype(np.float32)
 
 
-def lseg_likeness(scene, points: np.ndarray, label_names: tuple[str, ...],
-                  node_instance: np.ndarray, n_instances: int) -> np.ndarray:
-    """:func:`instance_likeness` of a scene prepared with ``lseg`` labels: the probabilities of
-    ``label_names`` at the voxel centres ``points`` (M, 3) world frame, from the grounding
-    features the labels came from (:func:`~clr3d_core.segment.sources.lseg_scene_features`
-    with :func:`~clr3d_core.segment.sources.field_voxels`'s defaults and the shipped context
-    head; cached)."""
+def lseg_probabilities(scene, points: np.ndarray, label_names: tuple[str, ...]) -> np.ndarray:
+    """(M, K) float32 probabilities of ``label_names`` at the voxel centres ``points`` (M, 3)
+    world frame of a scene prepared with ``lseg`` labels, from the grounding features the labels
+    came from (:func:`~clr3d_core.segment.sources.lseg_scene_features` with
+    :func:`~clr3d_core.segment.sources.field_voxels`'s defaults and the shipped context head;
+    cached)."""
     from ..grounding.concepts import Grounder
     from ..grounding.context_head import resolve_head
     from ..segment.sources import lseg_scene_features
@@ -50,4 +50,4 @@ def lseg_likeness(scene, points: np.ndarray, label_names: tuple[str, ...],
         log.warning("%d of %d labelled voxels are not in the grounding grid; they count as "
                     "like nothing", int((~found).sum()), len(found))
     probs = Grounder(feats, ext.text_embeddings, label_names).label_probabilities()
-    return instance_likeness(probs, node_instance, n_instances)
+    return np.asarray(probs, np.float32)

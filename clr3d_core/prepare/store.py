@@ -10,7 +10,8 @@ the superpoint pooling settings of the features, the context head's weights, the
 prior (:func:`~clr3d_core.segment.prior.default_prior_key`), the fusion and segmentation
 settings (:class:`~clr3d_core.features.fusion.FusionConfig`,
 :class:`~clr3d_core.segment.SegmentConfig`), the instance-box rule
-(:class:`~clr3d_core.prepare.boxes.BoxConfig`) and the format version. :func:`load_prepared`
+(:class:`~clr3d_core.prepare.boxes.BoxConfig`), the rule of objects resting on a support
+(:class:`~clr3d_core.prepare.resting.RestingConfig`) and the format version. :func:`load_prepared`
 returns None when the files are missing, unreadable or built for another key, so a stale cache
 is rebuilt rather than trusted.
 Arrays are read with ``allow_pickle=False``.
@@ -31,8 +32,8 @@ from .structures import LabelledMesh, PreparedScene
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 5  # 3: instance boxes from prepare.boxes (contact-trimmed top); 4: likeness;
-# 5: the surface height of instances with a top surface
+FORMAT_VERSION = 6  # 3: instance boxes from prepare.boxes (contact-trimmed top); 4: likeness;
+# 5: the surface height of instances with a top surface; 6: objects resting on a support (lseg)
 FEATURES = ("lseg", "semantic")
 _ARRAYS = ("points", "labels", "node_instance", "mesh_vertices", "mesh_faces", "mesh_colors",
            "mesh_concept", "mesh_instance", "mesh_room")
@@ -57,6 +58,7 @@ def current_key(scene_root: str | Path, features: str, method: str) -> dict:
     from ..segment import SegmentConfig
     from ..segment.prior import default_prior_key
     from .boxes import BoxConfig
+    from .resting import RestingConfig
 
     ckpt = checkpoint_path(scene_root)
     field = checkpoint_key(ckpt) if ckpt.is_file() else {"checkpoint": None}
@@ -64,7 +66,8 @@ def current_key(scene_root: str | Path, features: str, method: str) -> dict:
             "superpoints": superpoint_preset(features).key(), **default_head_key(features),
             **default_prior_key(),
             "fusion": FusionConfig().key(), "segment": config_key(SegmentConfig()),
-            "boxes": config_key(BoxConfig()), "version": FORMAT_VERSION}
+            "boxes": config_key(BoxConfig()), "resting": config_key(RestingConfig()),
+            "version": FORMAT_VERSION}
 
 
 def save_prepared(prepared: PreparedScene) -> Path:
