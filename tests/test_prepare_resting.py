@@ -8,6 +8,7 @@ from clr3d_core.errors import InputError
 from clr3d_core.prepare.boxes import surface_heights
 from clr3d_core.prepare.build import _split_resting
 from clr3d_core.prepare.resting import RestingConfig, resting_label, resting_pieces
+from clr3d_core.segment.prior import SizePrior
 from clr3d_core.segment.structures import VoxelLabels
 
 V = 0.04  # voxel size, metres; centres at integer multiples of V
@@ -94,6 +95,16 @@ def test_resting_label_is_the_likeliest_candidate():
     assert resting_label(probs, NAMES, ("lamp",)) == -1
 
 
+def test_resting_label_fits_the_pieces_height():
+    probs = np.array([[0.1, 0.6, 0.3, 0.0, 0.0]])
+    prior = SizePrior({"cup": 0.014, "book": 0.019}, {"cup": 0.02, "book": 0.03},
+                      tallest={"cup": 0.16, "book": 0.36})
+    assert resting_label(probs, NAMES, ("cup", "book"), 0.12, prior) == 1
+    assert resting_label(probs, NAMES, ("cup", "book"), 0.28, prior) == 2  # no cup is that tall
+    assert resting_label(probs, NAMES, ("cup", "book"), 0.60, prior) == 1  # nothing fits: all
+    assert resting_label(probs, NAMES, ("cup", "book"), 0.28, SizePrior.typical()) == 1
+
+
 def test_split_resting_makes_a_new_instance_and_relabels_its_voxels():
     points, inst = _scene((0, TABLE), (0, CUP), (1, _block(2.0, 2.4, 2.0, 2.4, 0.0, 0.8)))
     labels = np.where(inst == 0, 0, 3).astype(np.int64)
@@ -105,7 +116,7 @@ def test_split_resting_makes_a_new_instance_and_relabels_its_voxels():
     members = {0: ("table", 0, np.flatnonzero(inst == 0)), 1: ("chair", 0,
                                                                np.flatnonzero(inst == 1))}
     node_instance = inst.copy()
-    out = _split_resting(vox, probs, node_instance, members, [0])
+    out = _split_resting(vox, probs, node_instance, members, [0], SizePrior.typical())
     assert sorted(members) == [0, 1, 2]
     label, room, nodes = members[2]
     assert (label, room, len(nodes)) == ("cup", 0, len(CUP))

@@ -37,7 +37,7 @@ from ..jobs import CancelToken, Progress, check
 from ..reason.sceneview import Instance, Room
 from .boxes import instance_boxes, surface_heights
 from .likeness import instance_likeness, lseg_probabilities
-from .resting import resting_label, resting_pieces
+from .resting import RestingConfig, resting_label, resting_pieces
 from .rooms import GENERIC_ROOM, infer_room_type
 from .store import FEATURES, load_prepared, save_prepared
 from .structures import LabelledMesh, PreparedScene
@@ -81,7 +81,8 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
                       progress=progress, cancel=cancel)
     check(cancel)
     vox = ls.voxels
-    seg = segment(vox, SegmentConfig(method=method), default_prior(), cancel=cancel)
+    prior = default_prior()
+    seg = segment(vox, SegmentConfig(method=method), prior, cancel=cancel)
     node_instance = np.full(vox.n, -1, np.int64)
     for inst in seg.instances:
         node_instance[inst.nodes] = inst.id
@@ -90,7 +91,8 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     members = {i.id: (i.label, i.room, i.nodes) for i in seg.instances}
     probs = lseg_probabilities(scene, vox.points, vox.label_names) if features == "lseg" else None
     if probs is not None:
-        vox = _split_resting(vox, probs, node_instance, members, supports)
+        vox = _split_resting(vox, probs, node_instance, members, supports,
+                             prior.at_voxel(vox.voxel_size))
     boxes = instance_boxes(vox.points, node_instance, vox.voxel_size)
     surface = surface_heights(vox.points, node_instance, vox.voxel_size, supports)
     seg_boxes = {i.id: (i.box_min, i.box_max) for i in seg.instances}
@@ -116,16 +118,22 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
 
 
 def _split_resting(vox, probs: np.ndarray, node_instance: np.ndarray, members: dict,
-                   supports: list[int]):
+                   supports: list[int], prior, cfg: RestingConfig | None = None):
     """Make each piece of a support that is an object standing on it an instance of its own
-    (:mod:`.resting`), labelled by ``probs`` (M, K) over the categories that stand on furniture.
+    (:mod:`.resting`), labelled by ``probs`` (M, K) over the categories that stand on furniture
+    (and, with ``cfg.fit_height``, are that tall in ``prior``, a
+    :class:`~clr3d_core.segment.prior.SizePrior` on the voxels' lattice).
     Updates ``node_instance`` (M,) and ``members`` (id -> (label, room, (n,) nodes)) in place;
     returns the voxels with the pieces' nodes relabelled."""
+    from ..segment.prior import vertical_extent
+
+    cfg = cfg or RestingConfig()
     labels = vox.labels.copy()
     surface = surface_heights(vox.points, node_instance, vox.voxel_size, supports)
     on_top = categories_for("surface")
-    for sid, nodes in resting_pieces(vox.points, node_instance, vox.voxel_size, surface):
-        k = resting_label(probs[nodes], vox.label_names, on_top)
+    for sid, nodes in resting_pieces(vox.points, node_instance, vox.voxel_size, surface, cfg):
+        height = vertical_extent(vox.points[nodes], vox.voxel_size) if cfg.fit_height else None
+        k = resting_label(probs[nodes], vox.label_names, on_top, height, prior)
         if k < 0:
             continue
         label, room, own = members[sid]

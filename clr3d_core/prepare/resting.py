@@ -19,7 +19,8 @@ The rule, for each instance whose category has a top surface
   wardrobe's top edge is its cornice); the support's voxels under it, down to the first level
   above the surface, go with it (the object's foot, which the rise left out);
 * its label is the category, among those that stand on furniture
-  (:func:`~clr3d_core.datagen.catalog.categories_for` ``"surface"``: cup, book, vase, lamp, ...),
+  (:func:`~clr3d_core.datagen.catalog.categories_for` ``"surface"``: cup, book, vase, lamp, ...)
+  and are usually at least as tall as the piece (the size prior's largest usual height),
   with the highest mean probability over the piece's voxels (the grounding classifier's softmax,
   the one :mod:`.likeness` averages).
 
@@ -30,7 +31,9 @@ stands on furniture, 43 of them an object no instance had found; the piece's lab
 object's for 22. Questions right (``clr3d eval --rows CLR3D --iterations 200``, per question):
 474 -> 487 of 615, 490 -> 500 of 691, 563 -> 571 of 825. Variants of one setting each (10
 voxels at least, a clearance of 3 voxels, an elongation of 3, a rise of 2.5 voxels) moved the
-three by -6 to +4 questions, none better on all three.
+three by -6 to +4 questions, none better on all three. The height check on the label came
+after (pieces of 20-28 cm labelled "cup" were vases): 487 -> 489, 500 -> 505, 571 -> 570
+(13 questions right only with it, 7 only without).
 
 Conventions: world frame, metres, z up; voxel centres on one lattice of spacing ``voxel_size``.
 """
@@ -58,6 +61,10 @@ class RestingConfig:
              "centre) to the piece; 0: no clearance asked.")
     max_elongation: float = option(
         4.0, "Largest ratio of a piece's footprint long side to its width (area / long side).")
+    fit_height: bool = option(
+        True, "Label a piece only with a category at least as tall, usually, as the piece (the "
+              "size prior's largest usual height); False: any category that stands on "
+              "furniture.")
 
     def __post_init__(self) -> None:
         if self.rise_voxels < 0 or self.clearance_voxels < 0:
@@ -155,11 +162,21 @@ def _down_to_surface(nodes: np.ndarray, own: np.ndarray, ijk: np.ndarray, points
     return np.union1d(nodes, low)
 
 
-def resting_label(probabilities: np.ndarray, label_names: tuple[str, ...],
-                  candidates) -> int:
+def resting_label(probabilities: np.ndarray, label_names: tuple[str, ...], candidates,
+                  height: float | None = None, prior=None) -> int:
     """The index into ``label_names`` of the candidate label with the highest mean of
-    ``probabilities`` (n, K) over a piece's voxels; -1 when no candidate is a label name."""
-    cols = [k for k, name in enumerate(label_names) if name in set(candidates)]
+    ``probabilities`` (n, K) over a piece's voxels; -1 when no candidate is a label name.
+
+    With ``height`` (metres, :func:`~clr3d_core.segment.prior.vertical_extent` of the piece)
+    and a :class:`~clr3d_core.segment.prior.SizePrior` on the voxels' lattice, only candidates
+    whose largest usual height (:meth:`~clr3d_core.segment.prior.SizePrior.tall`) is at least
+    ``height`` are chosen from (a piece 28 cm tall is no cup), unless none is; candidates the
+    prior has no height for stay."""
+    names = set(candidates)
+    cols = [k for k, name in enumerate(label_names) if name in names]
+    if height is not None and prior is not None:
+        fit = [k for k in cols if (prior.tall(label_names[k]) or np.inf) >= height - 1e-6]
+        cols = fit or cols
     if not cols:
         return -1
     mean = np.asarray(probabilities, np.float64)[:, cols].mean(axis=0)
