@@ -190,3 +190,34 @@ def test_definite_largest_takes_the_biggest_of_several_matches(view):
                 definite="largest")
     with pytest.raises(ValueError, match="definite"):
         execute(p, view, definite="any")
+
+
+class _LikedChair(_GrownChair):
+    """The grown-chair scene, with a likeness that finds chair ``liked`` the most chair-like."""
+
+    def __init__(self, view, grown: int, liked: int) -> None:
+        super().__init__(view, grown)
+        self._liked = liked
+
+    def likeness(self, instance, concept):
+        return 0.9 if instance.id == self._liked and concept == "chair" else 0.3
+
+
+def test_definite_likeliest_takes_the_most_concept_like_of_several_matches(view):
+    p = Program.from_text("QUERY[category](GET_INSTANCE(FILTER[chair]()))")
+    res = execute(p, _LikedChair(view, 13, 18), definite="likeliest")
+    assert res.trace[1].value == 18  # not the grown 13
+    assert res.presumed == ()  # a choice among matches, not a presupposition
+    assert execute(p, _GrownChair(view, 13), definite="likeliest").trace[1].value == 13
+    # the matches of a relation have no concept: the largest, as with "largest"
+    rel = Program.from_text("QUERY[category](GET_INSTANCE(FILTER[chair](RELATION[close]("
+                            "GET_INSTANCE(FILTER[table]())))))")
+    close = execute(rel, _GrownChair(view, 13), definite="largest").trace[3].value
+    assert len(close) > 1 and 13 in close
+    other = max(i for i in close if i != 13)
+    liked = _LikedChair(view, 13, other)
+    assert execute(rel, liked, definite="likeliest").trace[4].value == other  # FILTER's concept
+    plain = Program.from_text("QUERY[category](GET_INSTANCE(RELATION[close]("
+                              "GET_INSTANCE(FILTER[table]()))))")
+    assert (execute(plain, liked, definite="likeliest").trace[3].value
+            == execute(plain, liked, definite="largest").trace[3].value)

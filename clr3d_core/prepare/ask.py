@@ -56,13 +56,15 @@ class Answer:
 
 
 def ask_view(view: SceneView, question: str, parser: str = "grammar",
-             relations: str = "geometric", definite: str = "largest",
+             relations: str = "geometric", definite: str = "likeliest",
              presume: bool = True) -> Answer:
     """Answer ``question`` on any scene view (a prepared scene's or a ground-truth one).
 
     ``definite`` is the executor's rule for "the X" when several X were found (see
-    :mod:`clr3d_core.reason.executor`): by default the largest, since a perceived scene may hold
-    a stray fragment labelled X beside the real one; "strict" answers such questions unknown.
+    :mod:`clr3d_core.reason.executor`): by default the most X-like (the view's likeness; the
+    largest where it cannot tell), since a perceived scene may hold a stray fragment or a weakly
+    labelled small object beside the real X; "largest" takes the biggest; "strict" answers such
+    questions unknown.
     ``presume``: "the X" when no X was found is the object most like one (presupposition; the
     trace says so), since a question about the cup asserts there is one; False answers such
     questions unknown."""

@@ -16,8 +16,12 @@ answers are unambiguous under the definitions.
 (the default; the generator relies on it to reject ambiguous descriptions) raises
 :class:`ExecutionError` when several match; ``definite="largest"`` takes the largest match (box
 volume; ties go to the lower id), for perceived scenes where a stray fragment of another label
-must not make every question about the one real dresser unanswerable. No match is an error in
-both modes.
+must not make every question about the one real dresser unanswerable; ``definite="likeliest"``
+takes, among the matches of FILTER(concept), the one the view finds the most concept-like
+(``view.likeness``, as presupposition below; ties and views without it: the largest), so that a
+small object found by geometry alone and labelled on weak evidence (a cup on a nightstand that
+is its clock) does not become "the cup" over a cup its voxels call one. Other sets (the matches
+of a relation) fall back to the largest. No match is an error in all three modes.
 
 **Presupposition** (``presume=True``, for perceived scenes). A definite description presupposes
 that its object exists: "the cup" in "what is left of the cup?" asserts there is a cup. When a
@@ -47,7 +51,7 @@ from .relations import RelationBackend, box_size, get_relation_backend, lateral_
 from .sceneview import Instance, Room, SceneView, normalize_concept
 
 
-DEFINITE_MODES = ("strict", "largest")
+DEFINITE_MODES = ("strict", "largest", "likeliest")
 NEAR_MISS_M = 0.15
 """Presupposition of a relation ("the X close to the Y" when no X is close enough) takes the
 best candidate only when it misses the relation's threshold by at most this (metres, metric
@@ -147,8 +151,14 @@ class ExecutionContext:
     def room_matches(self, r: int, room_type: str) -> bool:
         return bool(self.view.room_matches(self._rooms[r], normalize_concept(room_type)))
 
-    def single(self, ids: tuple[int, ...]) -> int:
-        if len(ids) > 1 and self.definite == "largest":
+    def single(self, ids: tuple[int, ...], concept: str | None = None) -> int:
+        """The one instance ``ids`` stands for under the ``definite`` rule (module docstring);
+        ``concept``: the FILTER concept the set matched, for "likeliest"."""
+        if len(ids) > 1 and self.definite == "likeliest" and concept is not None:
+            best = self.likeliest(concept, ids)
+            if best is not None:
+                return best
+        if len(ids) > 1 and self.definite in ("largest", "likeliest"):
             return max(ids, key=lambda i: (self.size(i), -i))
         if len(ids) != 1:
             labels = sorted({self._inst[i].label for i in ids})
@@ -163,6 +173,15 @@ class ExecutionContext:
         """What QUERY[category] answers for instance ``i``: its label, or the concept a
         definite description presumed it to be."""
         return self.presumed.get(i, self._inst[i].label)
+
+    def likeliest(self, concept: str, ids: tuple[int, ...]) -> int | None:
+        """The member of ``ids`` the view finds the most like ``concept`` (the larger on a tie,
+        then the lower id); None when the view cannot tell (no ``likeness``)."""
+        likeness = getattr(self.view, "likeness", None)
+        if likeness is None:
+            return None
+        word = normalize_concept(concept)
+        return max(ids, key=lambda i: (float(likeness(self._inst[i], word)), self.size(i), -i))
 
     def most_like(self, concept: str, pool: tuple[int, ...]) -> int:
         """The member of ``pool`` the view finds the most like ``concept`` (presupposition of
@@ -274,8 +293,8 @@ def execute(program: Program, view: SceneView, relations: "str | RelationBackend
     view : the scene (ground truth through :class:`GroundTruthView`, or a grounded scene).
     relations : the relation back-end, by registered name or as an object.
     require_margin : see the module docstring (ambiguity control); None disables it.
-    definite : "strict" or "largest", what GET_INSTANCE does when several objects match (see
-        the module docstring).
+    definite : "strict", "largest" or "likeliest", what GET_INSTANCE does when several objects
+        match (see the module docstring).
     presume : whether GET_INSTANCE of an empty set takes the object the description most
         likely means (presupposition, see the module docstring); off for ground truth.
 

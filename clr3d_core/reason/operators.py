@@ -45,12 +45,15 @@ class Output:
         cup" when FILTER found no cup), a function returning the one instance the description
         is then taken to mean (:meth:`~clr3d_core.reason.executor.ExecutionContext.presume`):
         FILTER's most concept-like candidate, RELATION's best-scoring one. None otherwise.
+    concept : the concept FILTER matched its objects by, which a definite description among
+        several of them may choose by (the executor's ``definite="likeliest"``). None otherwise.
     """
 
     value: Any
     objects: tuple[int, ...] | None = None
     rooms: tuple[int, ...] | None = None
     presumed: Callable[[], int] | None = None
+    concept: str | None = None
 
 
 @dataclass(frozen=True)
@@ -107,14 +110,15 @@ def _anchors(args: tuple[str, ...]) -> tuple[str, ...]:
 def _filter(ctx, inputs, args):
     pool = inputs[0] if inputs else ctx.all_objects
     hits = tuple(i for i in pool if ctx.matches(i, args[0]))
-    return Output(hits, presumed=None if hits else (lambda: ctx.most_like(args[0], pool)))
+    return Output(hits, presumed=None if hits else (lambda: ctx.most_like(args[0], pool)),
+                  concept=args[0])
 
 
 def _get_instance(ctx, inputs, args):
     source = ctx.input_outputs[0] if ctx.input_outputs else None
     if not inputs[0] and ctx.presume and source is not None and source.presumed is not None:
         return Output(source.presumed())
-    return Output(ctx.single(inputs[0]))
+    return Output(ctx.single(inputs[0], source.concept if source is not None else None))
 
 
 def _query(ctx, inputs, args):
