@@ -76,18 +76,6 @@ class RestingConfig:
                              f"{self.max_elongation}")
 
 
-def _pieces(ijk: np.ndarray) -> list[np.ndarray]:
-    """The 26-connected pieces of lattice nodes ``ijk`` (n, 3) int64, as index arrays."""
-    from scipy import ndimage
-
-    local = ijk - ijk.min(axis=0)
-    grid = np.zeros(local.max(axis=0) + 1, np.int32)
-    grid[tuple(local.T)] = 1
-    lab, n = ndimage.label(grid, np.ones((3, 3, 3), bool))
-    at = lab[tuple(local.T)]
-    return [np.flatnonzero(at == k) for k in range(1, n + 1)]
-
-
 def _elongation(points: np.ndarray, cell: float) -> float:
     """Footprint long side over its width (area / long side) of ``points`` (n, 3)."""
     from ..segment.prior import cells_extent, footprint_cells
@@ -116,6 +104,8 @@ def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
     """
     from scipy.spatial import cKDTree
 
+    from ..segment.instances import linked_clusters
+
     cfg = cfg or RestingConfig()
     points = np.asarray(points, np.float64)
     node_instance = np.asarray(node_instance, np.int64)
@@ -134,8 +124,9 @@ def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
         up = own[points[own, 2] > surfaces[sid] + cfg.rise_voxels * voxel_size]
         if not len(up):
             continue
-        for part in _pieces(ijk[up]):
-            nodes = up[part]
+        piece = linked_clusters(ijk[up], 0)  # 26-connected
+        for k in range(int(piece.max()) + 1):
+            nodes = up[piece == k]
             if len(nodes) < cfg.min_voxels:
                 continue
             if reach > 0:
