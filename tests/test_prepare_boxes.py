@@ -188,3 +188,32 @@ def test_the_categories_with_a_top_surface_come_from_the_catalog():
         for seed in (1, 2, 3):
             model = build_object(label, np.random.default_rng(seed), CATEGORIES[label].placement)
             assert any(s.kind == "top" for s in model.surfaces), (label, seed)
+
+
+def test_flat_categories_are_those_one_level_tall():
+    from clr3d_core.prepare.build import flat_categories
+    from clr3d_core.segment.prior import SizePrior
+
+    prior = SizePrior({"rug": 2.6, "chair": 0.27, "cup": 0.014}, {"rug": 4.0, "chair": 0.4,
+                                                                   "cup": 0.02},
+                      tallest={"rug": 0.04, "chair": 0.96, "cup": 0.16})
+    assert flat_categories(prior, V) == {"rug"}
+    assert flat_categories(SizePrior.typical(), V) == frozenset()
+
+
+def test_a_rug_under_a_bed_keeps_its_surface_for_the_contact_relations():
+    # a rug two levels thick; its label bleeds 0.28 m up the bed's foot end
+    rug = np.vstack([_block(0.0, 2.0, 0.0, 2.0, 0.0, 0.04),
+                     _block(0.4, 1.6, 1.2, 1.2, 0.08, 0.28)])
+    bed = _block(0.4, 1.6, 1.24, 2.4, 0.0, 0.60)
+    points, inst = _scene((0, rug), (1, bed))
+    boxes = instance_boxes(points, inst, V, BoxConfig(trim_top=False))
+    surface = surface_heights(points, inst, V, [0])
+    assert boxes[0][1][2] == pytest.approx(0.28)  # the bleed lifts the rug's box
+    assert surface[0] == pytest.approx(0.04)
+    bed_i = _instance(1, "bed", boxes)
+    plain = _instance(0, "rug", boxes)
+    rug_i = Instance(0, "rug", 0, *boxes[0], surface=surface[0])
+    rel = GeometricRelations()
+    assert rel.score("on_top_of", bed_i, (plain,)) < 0
+    assert rel.score("on_top_of", bed_i, (rug_i,)) > 0

@@ -12,8 +12,8 @@
   DBSCAN); room types are inferred from their objects (:mod:`.rooms`); instance
   boxes are the voxel extents with the top face read where nothing rests on the instance
   (:mod:`.boxes`), so that labels bleeding across a contact do not lift a support's top, and
-  a category with a top surface knows the height most of its columns end at, for the contact
-  relations;
+  a category with a top surface, or as flat as a rug (:func:`flat_categories`), knows the
+  height most of its columns end at, for the contact relations;
   with ``lseg`` labels, an object standing on such a support but read under the support's
   label (a cup on a coffee table read as "coffee table") becomes an instance of its own when it
   rises above the support's surface apart from every other instance (:mod:`.resting`), and
@@ -89,12 +89,14 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     tops = top_surface_categories()
     supports = [i.id for i in seg.instances if i.label in tops]
     members = {i.id: (i.label, i.room, i.nodes) for i in seg.instances}
+    cell_prior = prior.at_voxel(vox.voxel_size)
     probs = lseg_probabilities(scene, vox.points, vox.label_names) if features == "lseg" else None
     if probs is not None:
-        vox = _split_resting(vox, probs, node_instance, members, supports,
-                             prior.at_voxel(vox.voxel_size))
+        vox = _split_resting(vox, probs, node_instance, members, supports, cell_prior)
+    flat = flat_categories(cell_prior, vox.voxel_size)
     boxes = instance_boxes(vox.points, node_instance, vox.voxel_size)
-    surface = surface_heights(vox.points, node_instance, vox.voxel_size, supports)
+    surface = surface_heights(vox.points, node_instance, vox.voxel_size,
+                              supports + [i.id for i in seg.instances if i.label in flat])
     seg_boxes = {i.id: (i.box_min, i.box_max) for i in seg.instances}
     instances = tuple(Instance(k, label, room, *boxes.get(k, seg_boxes.get(k)),
                                vox.points[nodes], surface.get(k))
@@ -115,6 +117,16 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     save_prepared(prepared)
     log.info("prepared %s: %s", scene.root, notes[-1])
     return prepared
+
+
+def flat_categories(prior, voxel_size: float) -> frozenset[str]:
+    """Categories at most one lattice level tall in ``prior`` (a
+    :class:`~clr3d_core.segment.prior.SizePrior` on the voxels' lattice): a rug. What stands on
+    one stands at its top, but its fused label bleeds up into the furniture on it (a rug's box
+    top at 0.1-0.4 m), so, like a support's, its top for the contact relations is its surface
+    (:func:`~.boxes.surface_heights`)."""
+    return frozenset(label for label in prior.tallest
+                     if (prior.tall(label) or np.inf) <= 1.5 * voxel_size)
 
 
 def _split_resting(vox, probs: np.ndarray, node_instance: np.ndarray, members: dict,
