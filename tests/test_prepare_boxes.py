@@ -201,12 +201,16 @@ def test_flat_categories_are_those_one_level_tall():
     assert flat_categories(SizePrior.typical(), V) == frozenset()
 
 
+def _bled_rug():
+    """A 2 x 2 m rug two levels thick whose label bleeds 0.28 m up a row of columns at y = 1.2
+    (the foot end of a bed standing on it from y = 1.24)."""
+    return np.vstack([_block(0.0, 2.0, 0.0, 2.0, 0.0, 0.04),
+                      _block(0.4, 1.6, 1.2, 1.2, 0.08, 0.28)])
+
+
 def test_a_rug_under_a_bed_keeps_its_surface_for_the_contact_relations():
-    # a rug two levels thick; its label bleeds 0.28 m up the bed's foot end
-    rug = np.vstack([_block(0.0, 2.0, 0.0, 2.0, 0.0, 0.04),
-                     _block(0.4, 1.6, 1.2, 1.2, 0.08, 0.28)])
     bed = _block(0.4, 1.6, 1.24, 2.4, 0.0, 0.60)
-    points, inst = _scene((0, rug), (1, bed))
+    points, inst = _scene((0, _bled_rug()), (1, bed))
     boxes = instance_boxes(points, inst, V, BoxConfig(trim_top=False))
     surface = surface_heights(points, inst, V, [0])
     assert boxes[0][1][2] == pytest.approx(0.28)  # the bleed lifts the rug's box
@@ -217,3 +221,21 @@ def test_a_rug_under_a_bed_keeps_its_surface_for_the_contact_relations():
     rel = GeometricRelations()
     assert rel.score("on_top_of", bed_i, (plain,)) < 0
     assert rel.score("on_top_of", bed_i, (rug_i,)) > 0
+
+
+def test_a_rugs_box_ends_at_its_surface():
+    from clr3d_core.prepare.build import flat_boxes
+    from clr3d_core.reason.relations import box_size
+
+    stand = _block(2.2, 2.84, 0.0, 0.52, 0.0, 0.6)
+    points, inst = _scene((0, _bled_rug()), (1, stand))
+    boxes = instance_boxes(points, inst, V)
+    surface = surface_heights(points, inst, V, [0])
+    flat = flat_boxes(boxes, surface, [0])
+    assert set(flat) == {0}
+    assert flat[0][1][2] == pytest.approx(0.04)
+    assert flat[0][0] == boxes[0][0] and flat[0][1][:2] == boxes[0][1][:2]
+    # the bleed made the rug "larger" than the dresser-sized box beside it
+    rug_i, stand_i = _instance(0, "rug", boxes), _instance(1, "dresser", boxes)
+    assert box_size(rug_i) > box_size(stand_i)
+    assert box_size(Instance(0, "rug", 0, *flat[0])) < box_size(stand_i)

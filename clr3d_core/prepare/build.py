@@ -13,7 +13,7 @@
   boxes are the voxel extents with the top face read where nothing rests on the instance
   (:mod:`.boxes`), so that labels bleeding across a contact do not lift a support's top, and
   a category with a top surface, or as flat as a rug (:func:`flat_categories`), knows the
-  height most of its columns end at, for the contact relations;
+  height most of its columns end at, for the contact relations (a rug's box ends there too);
   with ``lseg`` labels, an object standing on such a support but read under the support's
   label (a cup on a coffee table read as "coffee table") becomes an instance of its own when it
   rises above the support's surface apart from every other instance (:mod:`.resting`), and
@@ -94,9 +94,10 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     if probs is not None:
         vox = _split_resting(vox, probs, node_instance, members, supports, cell_prior)
     flat = flat_categories(cell_prior, vox.voxel_size)
+    flats = [i.id for i in seg.instances if i.label in flat]
     boxes = instance_boxes(vox.points, node_instance, vox.voxel_size)
-    surface = surface_heights(vox.points, node_instance, vox.voxel_size,
-                              supports + [i.id for i in seg.instances if i.label in flat])
+    surface = surface_heights(vox.points, node_instance, vox.voxel_size, supports + flats)
+    boxes.update(flat_boxes(boxes, surface, flats))
     seg_boxes = {i.id: (i.box_min, i.box_max) for i in seg.instances}
     instances = tuple(Instance(k, label, room, *boxes.get(k, seg_boxes.get(k)),
                                vox.points[nodes], surface.get(k))
@@ -124,9 +125,17 @@ def flat_categories(prior, voxel_size: float) -> frozenset[str]:
     :class:`~clr3d_core.segment.prior.SizePrior` on the voxels' lattice): a rug. What stands on
     one stands at its top, but its fused label bleeds up into the furniture on it (a rug's box
     top at 0.1-0.4 m), so, like a support's, its top for the contact relations is its surface
-    (:func:`~.boxes.surface_heights`)."""
+    (:func:`~.boxes.surface_heights`), and its box ends there (:func:`flat_boxes`)."""
     return frozenset(label for label in prior.tallest
                      if (prior.tall(label) or np.inf) <= 1.5 * voxel_size)
+
+
+def flat_boxes(boxes: dict, surface: dict[int, float], ids) -> dict:
+    """The boxes (id -> (min xyz, max xyz)) of the flat instances ``ids`` (:func:`flat_categories`)
+    ending at their ``surface`` height: what rises above a rug's surface under its label is
+    bleed, so it does not count in the rug's size or distances either."""
+    return {k: (boxes[k][0], (*boxes[k][1][:2], min(boxes[k][1][2], surface[k])))
+            for k in ids if k in boxes and k in surface}
 
 
 def _split_resting(vox, probs: np.ndarray, node_instance: np.ndarray, members: dict,

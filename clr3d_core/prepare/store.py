@@ -32,9 +32,9 @@ from .structures import LabelledMesh, PreparedScene
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 7  # 3: instance boxes from prepare.boxes (contact-trimmed top); 4: likeness;
+FORMAT_VERSION = 8  # 3: instance boxes from prepare.boxes (contact-trimmed top); 4: likeness;
 # 5: the surface height of instances with a top surface; 6: objects resting on a support (lseg);
-# 7: the surface height of flat categories (a rug)
+# 7: the surface height of flat categories (a rug); 8: their box ends at that surface
 FEATURES = ("lseg", "semantic")
 _ARRAYS = ("points", "labels", "node_instance", "mesh_vertices", "mesh_faces", "mesh_colors",
            "mesh_concept", "mesh_instance", "mesh_room")
