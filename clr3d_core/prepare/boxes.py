@@ -75,6 +75,17 @@ class BoxConfig:
                              f"{self.surface_quantile}")
 
 
+def instance_arrays(points, node_instance, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """``points`` as (M, 3) float64 and ``node_instance`` as (M,) int64; an
+    :class:`InputError` naming ``what`` needs them when the shapes disagree."""
+    points = np.asarray(points, np.float64)
+    node_instance = np.asarray(node_instance, np.int64)
+    if points.ndim != 2 or points.shape[1] != 3 or node_instance.shape != (len(points),):
+        raise InputError(f"{what} need (M, 3) points and (M,) instance ids, got "
+                         f"{points.shape} and {node_instance.shape}")
+    return points, node_instance
+
+
 def instance_boxes(points: np.ndarray, node_instance: np.ndarray, voxel_size: float,
                    cfg: BoxConfig | None = None
                    ) -> dict[int, tuple[tuple[float, float, float], tuple[float, float, float]]]:
@@ -93,11 +104,7 @@ def instance_boxes(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
     extent of the instance's voxel centres, except the top (see the module docstring).
     """
     cfg = cfg or BoxConfig()
-    points = np.asarray(points, np.float64)
-    node_instance = np.asarray(node_instance, np.int64)
-    if points.ndim != 2 or points.shape[1] != 3 or node_instance.shape != (len(points),):
-        raise InputError(f"instance boxes need (M, 3) points and (M,) instance ids, got "
-                         f"{points.shape} and {node_instance.shape}")
+    points, node_instance = instance_arrays(points, node_instance, "instance boxes")
     if not voxel_size > 0:
         raise InputError(f"voxel size must be > 0, got {voxel_size}")
     keep = node_instance >= 0

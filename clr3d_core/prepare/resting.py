@@ -46,6 +46,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..options import option
+from .boxes import instance_arrays
 
 
 @dataclass(frozen=True)
@@ -107,11 +108,7 @@ def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
     from ..segment.instances import linked_clusters
 
     cfg = cfg or RestingConfig()
-    points = np.asarray(points, np.float64)
-    node_instance = np.asarray(node_instance, np.int64)
-    if points.ndim != 2 or points.shape[1] != 3 or node_instance.shape != (len(points),):
-        raise InputError(f"resting pieces need (M, 3) points and (M,) instance ids, got "
-                         f"{points.shape} and {node_instance.shape}")
+    points, node_instance = instance_arrays(points, node_instance, "resting pieces")
     owned = np.flatnonzero(node_instance >= 0)
     if not len(owned):
         return []
