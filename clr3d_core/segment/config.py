@@ -133,6 +133,23 @@ class SegmentConfig:
               "cut in two); each piece is then split further only when it alone does not fit "
               "one instance, and the pieces count as whole instances, never partial fragments "
               "that merge_gap joins again; False: k-means only")
+    seam_score: float = option(
+        1.5, "default method, voxels with colours only (the field source): a fragment whose "
+             "footprint is a row (see seam_run) is cut across at the colour seam between two "
+             "objects end to end (counters in a kitchen run) when the seam's score, the colour "
+             "step between the two sides level by level over the colour spread within them, is "
+             "at least this and both sides are whole objects of the row (see "
+             "clr3d_core.segment.seams); 0 turns the rule off")
+    seam_run: float = option(
+        2.0, "default method: a fragment is a row for seam_score when its footprint's long "
+             "side is at least this times its short side")
+    seam_depth: float = option(
+        0.3, "default method: categories whose usual depth (median footprint over median long "
+             "side in the size prior) is below this, metres, are never cut by seam_score: a "
+             "tv's or a picture's face shows an image, whose colours step where it does")
+    seam_part: float = option(
+        0.5, "default method: each side of a seam_score cut needs a footprint of at least this "
+             "times the category's smallest usual single-instance footprint")
     min_confidence: float = option(
         0.4, "default method, voxels with a label confidence only (the lseg source): instances "
              "whose nodes' mean probability of their own label is below this are dropped as not "
@@ -193,6 +210,10 @@ class SegmentConfig:
             raise InputError(f"hidden_share must be in (0, 1], got {self.hidden_share}")
         if not 0 <= self.label_overlap <= 1:
             raise InputError(f"label_overlap must be in [0, 1], got {self.label_overlap}")
+        if min(self.seam_score, self.seam_part, self.seam_depth) < 0 or self.seam_run < 1:
+            raise InputError(f"seam_score, seam_part and seam_depth must not be negative and "
+                             f"seam_run must be at least 1, got {self.seam_score}, "
+                             f"{self.seam_part}, {self.seam_depth} and {self.seam_run}")
         if not 0 <= self.min_confidence < 1:
             raise InputError(f"min_confidence must be in [0, 1), got {self.min_confidence}")
         if self.floor_sheet_height < 0 or not 0 < self.sheet_share <= 1:

@@ -93,6 +93,11 @@ Both methods work per concept label on the nodes with that label (and density ab
      (:meth:`~clr3d_core.segment.prior.SizePrior.tall`, grown by ``cfg.label_spread`` voxels at
      top and bottom; :func:`fits_tall`) — two books on two shelves are twice a book's height.
      Off for a category whose prior has no height (the typical prior).
+  2b. **Rows cut at colour seams** (:mod:`.seams`): a fragment whose footprint is a long
+     strip (``cfg.seam_run``), with node colours, is cut across where the colour steps from
+     one object to the next (counters end to end in a kitchen run, which fit one long counter
+     and share their whole cross-section), when the step scores at least ``cfg.seam_score``
+     and both sides are whole objects of the row.
   3. **Noise rule.** Then a fragment is dropped when it has fewer than ``cfg.min_voxels`` nodes,
      or when its footprint is below ``cfg.noise_area_fraction`` times the category's smallest
      usual single-instance footprint (:meth:`~clr3d_core.segment.prior.SizePrior.small`) and
@@ -112,6 +117,7 @@ from .dbscan import dbscan_clusters
 from .prior import (SizePrior, cells_extent, column_heights, footprint_cells, grown_area,
                     vertical_extent)
 from .rooms import floor_level
+from .seams import split_seams
 from .structures import Instance, VoxelLabels
 
 log = logging.getLogger(__name__)
@@ -230,6 +236,7 @@ def segment_instances(voxels: VoxelLabels, cfg: SegmentConfig | None = None,
                                                                      prior, cfg, whole)]
             pieces = merge_stacked(voxels, pieces, name, prior, cfg)
             pieces = merge_fragments(voxels, pieces, name, prior, cfg, whole)
+            pieces = [p for piece in pieces for p in split_seams(voxels, piece, name, prior, cfg)]
             kept = [p for p in pieces if not is_noise(voxels, p, name, prior, cfg)]
             dropped += len(pieces) - len(kept)
             groups = [kept]

@@ -11,8 +11,9 @@
   3D context head, :mod:`clr3d_core.grounding.context_head`), each node labelled by the argmax
   against the text embeddings of the label names, with its confidence (the softmax
   probability of that label, ``Grounder.label_confidence``) in ``VoxelLabels.confidence``:
-  what :mod:`.confidence` judges instances by. A node's density is the one-voxel alpha
-  ``1 - exp(-sigma)`` in [0, 1], so the paper's threshold 0.5 applies.
+  what :mod:`.confidence` judges instances by. Either way each node carries the field's colour
+  (``VoxelLabels.colours``, what :mod:`.seams` cuts rows of objects at). A node's density is
+  the one-voxel alpha ``1 - exp(-sigma)`` in [0, 1], so the paper's threshold 0.5 applies.
   The semantic masks are labelled with the scene's own label names; ``lseg`` reads no ground
   truth and labels with :func:`~clr3d_core.grounding.concepts.default_vocabulary`.
 * ``mesh`` — a diagnostic that measures the segmentation algorithms alone: the ground-truth
@@ -199,7 +200,11 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     cache = scene.output_dir / "segment" / f"voxels_{features}.npz"
     cached = _read_cache(cache, ckpt, stride, features, sp_cfg, hkey)
     if cached is not None:
-        return LabelledScene(cached, "field", None, (f"reused the fused labels {cache}",))
+        from ..field.checkpoint import load_checkpoint
+
+        field, _ = load_checkpoint(ckpt)
+        return LabelledScene(_with_colours(cached, field), "field", None,
+                             (f"reused the fused labels {cache}",))
     data = frame_data_from_scene(scene)
     sf = scene_field(scene, preset_name, iterations, voxel_size, device, data=data,
                      progress=progress, cancel=cancel)
@@ -226,7 +231,22 @@ def field_voxels(scene, preset_name: str = "fast", iterations: int | None = None
     vox = VoxelLabels(grid.points(), grid.geometry.voxel_size, lab, names, density,
                       confidence=conf)
     _write_cache(cache, ckpt, stride, features, sp_cfg, vox, hkey)
-    return LabelledScene(vox, "field", None, tuple(notes))
+    return LabelledScene(_with_colours(vox, field), "field", None, tuple(notes))
+
+
+def _with_colours(vox: VoxelLabels, field) -> VoxelLabels:
+    """``vox`` with ``colours``: the field's RGB at each node (zero view direction,
+    :func:`~clr3d_core.grounding.superpoints.node_colours`). Not cached with the labels: it is
+    a cheap lookup of the checkpoint the cache is keyed by."""
+    from dataclasses import replace
+
+    from ..grounding.superpoints import node_colours
+
+    g = field.geometry
+    ijk = np.rint((vox.points - np.asarray(g.origin)) / g.voxel_size).astype(np.int64)
+    rows = np.ravel_multi_index(tuple(ijk.T), g.shape)
+    rgb = np.clip(node_colours(field.cpu(), rows), 0.0, 1.0).astype(np.float32)
+    return replace(vox, colours=rgb)
 
 
 def lseg_scene_features(scene, stride: int = 1, superpoints=None, ctx_head=None,

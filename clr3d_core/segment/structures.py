@@ -30,6 +30,8 @@ class VoxelLabels:
     confidence : (M,) float32 per node, the probability in [0, 1] its label source gave its
         label (a learnt classifier's softmax), or None when labels are certain (masks, a mesh);
         see :mod:`clr3d_core.segment.confidence`.
+    colours : (M, 3) float32 RGB in [0, 1] per node (the field's colour at the node), or None
+        (not known: the mesh source); what :mod:`clr3d_core.segment.seams` cuts rows at.
     """
 
     points: np.ndarray
@@ -39,6 +41,7 @@ class VoxelLabels:
     density: np.ndarray | None = None
     features: np.ndarray | None = None
     confidence: np.ndarray | None = None
+    colours: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pts = np.asarray(self.points)
@@ -66,6 +69,12 @@ class VoxelLabels:
                 raise InputError(f"confidence must be ({m},), got {conf.shape}")
             if m and not (np.isfinite(conf).all() and conf.min() >= 0 and conf.max() <= 1):
                 raise InputError("confidence must lie in [0, 1]")
+        if self.colours is not None:
+            rgb = np.asarray(self.colours)
+            if rgb.shape != (m, 3):
+                raise InputError(f"colours must be ({m}, 3), got {rgb.shape}")
+            if m and not (np.isfinite(rgb).all() and rgb.min() >= 0 and rgb.max() <= 1):
+                raise InputError("colours must lie in [0, 1]")
 
     @staticmethod
     def from_scores(points: np.ndarray, voxel_size: float, scores: np.ndarray,
