@@ -20,6 +20,7 @@ TRAINER_MODULES = (
     "train_relations",
     "train_context_head",
     "train_size_prior",
+    "train_room_types",
 )
 
 
@@ -45,7 +46,7 @@ COMMAND = Command(
     name="train",
     help="train the models CLR3D ships: the 'lseg' pixel encoder (pixel-encoder), its scores "
          "(score), the 3D context head (context-head), the instance size prior (size-prior), "
-         "and the others listed by 'clr3d train --help'",
+         "the room-type model (room-types), and the others listed by 'clr3d train --help'",
     add_arguments=_add_arguments,
     run=_run,
     describe=_describe,

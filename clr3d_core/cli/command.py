@@ -70,6 +70,21 @@ def add_json_flag(parser: argparse.ArgumentParser) -> None:
                              "(progress and logs go to stderr)")
 
 
+def json_out(args: argparse.Namespace):
+    """``args.out`` as the model file of a trainer that writes JSON: it must name a ``.json``
+    file that does not exist unless ``args.force`` (InputError / OutputExistsError naming it)."""
+    from pathlib import Path
+
+    from ..errors import InputError, OutputExistsError
+
+    out = Path(args.out)
+    if out.suffix != ".json":
+        raise InputError("--out must name a .json file", out)
+    if out.exists() and not args.force:
+        raise OutputExistsError("already exists (use --force to replace it)", out)
+    return out
+
+
 def weights_out(args: argparse.Namespace):
     """``args.out`` as the weights path of a trainer: it must name a ``.pt`` file, and neither
     it nor the ``.json`` beside it may exist unless ``args.force`` (InputError /

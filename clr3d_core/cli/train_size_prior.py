@@ -18,7 +18,7 @@ import shlex
 from pathlib import Path
 from typing import Any
 
-from .command import ProgressBar, add_json_flag
+from .command import ProgressBar, add_json_flag, json_out
 
 TRAIN_SPLITS = ("train", "val")
 
@@ -86,15 +86,11 @@ def command_line(args: argparse.Namespace, splits: tuple[str, ...]) -> str:
 
 
 def _run(args: argparse.Namespace) -> dict[str, Any]:
-    from ..errors import InputError, OutputExistsError
+    from ..errors import InputError
     from ..eval.segment_bench import learn_prior
     from ..storage import write_json
 
-    out = Path(args.out)
-    if out.suffix != ".json":
-        raise InputError("--out must name a .json file", out)
-    if out.exists() and not args.force:
-        raise OutputExistsError("already exists (use --force to replace it)", out)
+    out = json_out(args)
     if not args.voxel > 0:
         raise InputError(f"--voxel must be positive, got {args.voxel}")
     if args.max_scenes < 0:

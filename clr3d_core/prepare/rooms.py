@@ -1,10 +1,13 @@
 """Room types of segmented rooms, inferred from the objects found in them.
 
 Segmentation finds rooms as floor regions between walls; it does not know a kitchen from a
-bedroom. Each generator category lists the room types it typically appears in
-(:data:`clr3d_core.datagen.catalog.CATEGORIES`, ``rooms``): an instance votes ``1 / len(rooms)``
-for each of its category's room types, and a room takes the type with the most votes. A room
-with no votes (no instance of a known category, or a tie between types) stays ``"room"``.
+bedroom. With a room-type model (:mod:`.room_types`, learnt from ground truth and shipped as
+``assets/models/room_types.json``) a room takes the type its found categories, present and
+absent, make likeliest. Without one, each generator category lists the room types it typically
+appears in (:data:`clr3d_core.datagen.catalog.CATEGORIES`, ``rooms``): an instance votes
+``1 / len(rooms)`` for each of its category's room types, and a room takes the type with the
+most votes. A room with no votes (no instance of a known category, or a tie between types)
+stays ``"room"``.
 """
 
 from __future__ import annotations
@@ -12,13 +15,18 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Iterable
 
+from .room_types import RoomTypeModel
+
 GENERIC_ROOM = "room"
 
 
-def infer_room_type(labels: Iterable[str]) -> str:
-    """The room type the object ``labels`` of one room point to, or ``"room"``."""
+def infer_room_type(labels: Iterable[str], model: RoomTypeModel | None = None) -> str:
+    """The room type the object ``labels`` of one room point to, or ``"room"``: by ``model``
+    when given, else by the catalog vote (module docstring)."""
     from ..datagen.catalog import CATEGORIES
 
+    if model is not None:
+        return model.infer(labels, GENERIC_ROOM)
     votes: dict[str, float] = defaultdict(float)
     for label in labels:
         spec = CATEGORIES.get(label)

@@ -60,6 +60,7 @@ def current_key(scene_root: str | Path, features: str, method: str) -> dict:
     from ..segment.prior import default_prior_key
     from .boxes import BoxConfig
     from .resting import RestingConfig
+    from .room_types import room_types_key
 
     ckpt = checkpoint_path(scene_root)
     field = checkpoint_key(ckpt) if ckpt.is_file() else {"checkpoint": None}
@@ -68,6 +69,7 @@ def current_key(scene_root: str | Path, features: str, method: str) -> dict:
             **default_prior_key(),
             "fusion": FusionConfig().key(), "segment": config_key(SegmentConfig()),
             "boxes": config_key(BoxConfig()), "resting": config_key(RestingConfig()),
+            **room_types_key(),
             "version": FORMAT_VERSION}
 
 
