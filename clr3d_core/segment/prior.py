@@ -124,9 +124,10 @@ def column_heights(points: np.ndarray, cell: float
     return cells, col, low, top
 
 
-def footprint_area(points: np.ndarray, cell: float) -> float:
-    """Footprint area in square metres of ``points`` (n, 3) world (see :func:`footprint_cells`)."""
-    return float(len(footprint_cells(points, cell))) * cell * cell
+def footprint_area(points: np.ndarray, cell: float, max_hole: float | None = None) -> float:
+    """Footprint area in square metres of ``points`` (n, 3) world, holes up to ``max_hole`` m²
+    filled (see :func:`footprint_cells`)."""
+    return float(len(footprint_cells(points, cell, max_hole))) * cell * cell
 
 
 def cells_extent(cells: np.ndarray, cell: float) -> float:

@@ -48,7 +48,7 @@ from __future__ import annotations
 import numpy as np
 
 from .config import SegmentConfig
-from .prior import SizePrior, footprint_cells
+from .prior import SizePrior, footprint_area
 from .structures import VoxelLabels
 
 
@@ -115,13 +115,8 @@ def split_seams(voxels: VoxelLabels, members: np.ndarray, name: str, prior: Size
     c = int(np.argmax(np.where(allowed, scores, 0.0)))
     left = s_bin < c
     if not allowed[c] or scores[c] < cfg.seam_score \
-            or min(_area(pts[left], cell, hole), _area(pts[~left], cell, hole)) < least:
+            or min(footprint_area(pts[left], cell, hole),
+                    footprint_area(pts[~left], cell, hole)) < least:
         return [members]
     return [p for side in (members[left], members[~left])
             for p in split_seams(voxels, side, name, prior, cfg)]
-
-
-def _area(points: np.ndarray, cell: float, max_hole: float) -> float:
-    """Footprint area, m², of ``points`` (n, 3) with holes up to ``max_hole`` m² filled (as the
-    size prior's rules measure it)."""
-    return float(len(footprint_cells(points, cell, max_hole))) * cell * cell
