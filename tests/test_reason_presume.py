@@ -98,6 +98,25 @@ def test_a_relation_that_narrowly_fails_presumes_its_best_candidate():
         run(q, far, presume=True)
 
 
+def test_the_x_in_a_relation_is_the_most_x_like_object_in_it_when_no_x_is_near():
+    # no vase anywhere: among the objects on top of the coffee table (cups 3 and 4), cup 4
+    # looks the most like one; the bed looks more like one still, but is not on the table
+    view = LikenessView({(4, "vase"): 0.5, (3, "vase"): 0.2, (16, "vase"): 0.9})
+    on_table = f"FILTER_RELATION[on_top_of](FILTER[vase](), {THE('coffee table')})"
+    res = run(f"QUERY[category](GET_INSTANCE(RELATION[below](GET_INSTANCE({on_table}))))",
+              view, presume=True)
+    assert res.answer == "coffee table" and res.presumed == ((4, "vase"),)
+    assert run(f"QUERY[category](GET_INSTANCE({on_table}))", view, presume=True).answer == "vase"
+    with pytest.raises(ExecutionError):
+        run(f"QUERY[category](GET_INSTANCE({on_table}))", view)  # presume is off
+    # nothing on the table looks like a vase at all: no answer
+    with pytest.raises(ExecutionError, match="has none"):
+        run(f"QUERY[category](GET_INSTANCE({on_table}))", LikenessView({(16, "vase"): 0.9}),
+            presume=True)
+    # counted or tested, the relation set is never presumed
+    assert run(f"COUNT({on_table})", view, presume=True).answer == "0"
+
+
 def test_prepared_view_likeness_and_its_cache_round_trip(tmp_path):
     from prepared_fixture import make_prepared
 

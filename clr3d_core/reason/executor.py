@@ -30,7 +30,10 @@ neighbour's instance), GET_INSTANCE then takes the instance most likely to be it
 giving up: for FILTER(concept), the candidate whose voxels the view finds the most concept-like
 (``view.likeness``, e.g. a prepared scene's mean concept probability over the instance's voxels);
 for a relation ("the chair close to the table" when no chair is close enough), the candidate with
-the highest relation score, when it misses by at most :data:`NEAR_MISS_M` (metric back-ends).
+the highest relation score, when it misses by at most :data:`NEAR_MISS_M` (metric back-ends),
+else, when the candidates were FILTER(concept)'s matches, the object in the relation that the
+view finds the most concept-like ("the vase above the wardrobe" when the vase up there was read
+as a clock, or was never found as a vase: among what is above the wardrobe, the most vase-like).
 The presumed object answers QUERY[category] with the concept the question gave it, and its trace
 step says what was presumed. Sets that are counted or tested for existence are never presumed:
 "is there a cup?" still answers no. Without ``likeness`` (ground-truth scene graphs) nothing is
@@ -197,17 +200,21 @@ class ExecutionContext:
         return best
 
     def nearest_related(self, relation: str, pool: tuple[int, ...],
-                        anchors: tuple[int, ...]) -> int:
+                        anchors: tuple[int, ...], concept: str | None = None) -> int:
         """The member of ``pool`` (anchors excluded) with the highest ``relation`` score, when
-        none is in the relation (presupposition of "the X <relation> the Y")."""
+        none is in the relation (presupposition of "the X <relation> the Y"); when none comes
+        within :data:`NEAR_MISS_M` and ``pool`` is the matches of FILTER(``concept``), the object
+        in the relation that the view finds the most like ``concept`` (module docstring)."""
         anchor_inst = tuple(self._inst[a] for a in anchors)
         scored = [(float(self.backend.score(relation, self._inst[i], anchor_inst)), -i)
                   for i in pool if i not in anchors] if self.backend.metric else []
         best = max(scored, default=(-math.inf, 0))
-        if best[0] < -NEAR_MISS_M:
-            raise ExecutionError(f"the question refers to one object {relation.replace('_', ' ')}"
-                                 f" the anchor, but none is")
-        return -best[1]
+        if best[0] >= -NEAR_MISS_M:
+            return -best[1]
+        if concept is not None:
+            return self.most_like(concept, self.related(relation, self.all_objects, anchors))
+        raise ExecutionError(f"the question refers to one object {relation.replace('_', ' ')}"
+                             f" the anchor, but none is")
 
     def note_margin(self, margin: float, relation: str = "default") -> None:
         """Record a decision margin (metres); enforce ``require_margin`` when set."""

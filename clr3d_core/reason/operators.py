@@ -159,10 +159,11 @@ def _exist_room(ctx, inputs, args):
     return Output(len(inputs[0]) > 0, rooms=inputs[0])
 
 
-def _related_output(ctx, relation: str, pool: tuple[int, ...], anchors: tuple[int, ...]):
+def _related_output(ctx, relation: str, pool: tuple[int, ...], anchors: tuple[int, ...],
+                    concept: str | None = None):
     hits = ctx.related(relation, pool, anchors)
     return Output(hits, presumed=None if hits else
-                  (lambda: ctx.nearest_related(relation, pool, anchors)))
+                  (lambda: ctx.nearest_related(relation, pool, anchors, concept)))
 
 
 def _relation(ctx, inputs, args):
@@ -170,7 +171,9 @@ def _relation(ctx, inputs, args):
 
 
 def _filter_relation(ctx, inputs, args):
-    return _related_output(ctx, args[0], inputs[0], inputs[1:])
+    source = ctx.input_outputs[0] if ctx.input_outputs else None
+    return _related_output(ctx, args[0], inputs[0], inputs[1:],
+                           source.concept if source is not None else None)
 
 
 def _exist_relation(ctx, inputs, args):
