@@ -145,12 +145,20 @@ def test_prepare_a_generated_room_then_reuse_it(generated):
     scene = load_scene(generated)
     p = prepare_scene(scene, "semantic", iterations=0, voxel_size=0.08)
     assert p.instances and p.mesh.n_faces > 0
-    # instance boxes are the contact-aware boxes of their voxels (prepare.boxes)
+    # instance boxes are the contact-aware boxes of their voxels (prepare.boxes), one cell deep
+    # for thin categories (a picture)
+    from clr3d_core.prepare.build import thin_boxes, thin_categories
+    from clr3d_core.segment.prior import default_prior
+
     boxes = instance_boxes(p.points, p.node_instance, p.voxel_size)
+    thin = thin_categories(default_prior().at_voxel(p.voxel_size), p.voxel_size)
+    thin_ids = [i.id for i in p.instances if i.label in thin]
+    boxes.update(thin_boxes(boxes, thin_ids, p.voxel_size))
     for inst in p.instances:
         assert np.allclose(inst.box_min, boxes[inst.id][0])
         assert np.allclose(inst.box_max, boxes[inst.id][1])
-        assert np.allclose(inst.box_min, inst.points.min(axis=0))
+        if inst.id not in thin_ids:
+            assert np.allclose(inst.box_min, inst.points.min(axis=0))
     labelled = p.mesh.instance >= 0
     assert labelled.any() and (p.mesh.concept >= 0).mean() > 0.5
     # every instance's vertices lie near its box

@@ -239,3 +239,36 @@ def test_a_rugs_box_ends_at_its_surface():
     rug_i, stand_i = _instance(0, "rug", boxes), _instance(1, "dresser", boxes)
     assert box_size(rug_i) > box_size(stand_i)
     assert box_size(Instance(0, "rug", 0, *flat[0])) < box_size(stand_i)
+
+
+def test_thin_categories_are_those_at_most_two_cells_deep():
+    from clr3d_core.prepare.build import thin_categories
+    from clr3d_core.segment.prior import SizePrior
+
+    prior = SizePrior({"picture": 0.04, "tv": 0.13, "trash can": 0.1},
+                      {"picture": 0.08, "tv": 0.2, "trash can": 0.14},
+                      side={"picture": 0.68, "tv": 1.04, "trash can": 0.36})
+    assert thin_categories(prior, V) == {"picture"}  # 0.06 m deep; a tv 0.125, a can 0.28
+    assert thin_categories(SizePrior.typical(), V) == frozenset()  # no long sides: none
+
+
+def test_a_pictures_box_is_one_cell_deep_and_no_longer_larger_than_a_trash_can():
+    from clr3d_core.prepare.build import thin_boxes
+    from clr3d_core.reason.relations import box_size
+
+    # a 0.7 x 0.7 m picture on the wall x = 0 whose surface is three voxels thick, and a trash
+    # can 0.3 x 0.3 x 0.44 m below it
+    picture = _block(0.0, 0.08, 1.0, 1.72, 1.0, 1.72)
+    can = _block(0.2, 0.48, 1.2, 1.48, 0.0, 0.44)
+    points, inst = _scene((0, picture), (1, can))
+    boxes = instance_boxes(points, inst, V)
+    thin = thin_boxes(boxes, [0], V)
+    assert set(thin) == {0}
+    lo, hi = np.asarray(thin[0][0]), np.asarray(thin[0][1])
+    assert hi[0] - lo[0] == pytest.approx(V) and (lo[0] + hi[0]) / 2 == pytest.approx(0.04)
+    np.testing.assert_allclose([lo[1:], hi[1:]], [boxes[0][0][1:], boxes[0][1][1:]])
+    pic, can_i = _instance(0, "picture", boxes), _instance(1, "trash can", boxes)
+    assert box_size(pic) > box_size(can_i)  # three voxels deep: "larger" than the can
+    assert box_size(Instance(0, "picture", 0, *thin[0])) < box_size(can_i)
+    # a box already one cell deep, or thinner, keeps its depth
+    np.testing.assert_allclose(thin_boxes(thin, [0], V)[0], thin[0])

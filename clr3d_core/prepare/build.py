@@ -9,11 +9,13 @@
   (``semantic``, the paper's "w/ Semantic" oracle);
 * **instances and rooms**: :func:`clr3d_core.segment.segment` (the size-prior default method,
   with the shipped size prior :func:`~clr3d_core.segment.prior.default_prior`, or the paper's
-  DBSCAN); room types are inferred from their objects (:mod:`.rooms`); instance
-  boxes are the voxel extents with the top face read where nothing rests on the instance
-  (:mod:`.boxes`), so that labels bleeding across a contact do not lift a support's top, and
-  a category with a top surface, or as flat as a rug (:func:`flat_categories`), knows the
-  height most of its columns end at, for the contact relations (a rug's box ends there too);
+  DBSCAN); room types are inferred from their objects (:mod:`.rooms`, :mod:`.room_types`);
+  instance boxes are the voxel extents with the top face read where nothing rests on the
+  instance (:mod:`.boxes`), so that labels bleeding across a contact do not lift a support's
+  top, and a category with a top surface, or as flat as a rug (:func:`flat_categories`),
+  knows the height most of its columns end at, for the contact relations (a rug's box ends
+  there too); a category as thin as a picture (:func:`thin_categories`) has a box one cell
+  deep;
   with ``lseg`` labels, an object standing on such a support but read under the support's
   label (a cup on a coffee table read as "coffee table") becomes an instance of its own when it
   rises above the support's surface apart from every other instance (:mod:`.resting`), and
@@ -99,6 +101,9 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     boxes = instance_boxes(vox.points, node_instance, vox.voxel_size)
     surface = surface_heights(vox.points, node_instance, vox.voxel_size, supports + flats)
     boxes.update(flat_boxes(boxes, surface, flats))
+    thin = thin_categories(cell_prior, vox.voxel_size)
+    boxes.update(thin_boxes(boxes, [k for k, m in members.items() if m[0] in thin],
+                            vox.voxel_size))
     seg_boxes = {i.id: (i.box_min, i.box_max) for i in seg.instances}
     instances = tuple(Instance(k, label, room, *boxes.get(k, seg_boxes.get(k)),
                                vox.points[nodes], surface.get(k))
@@ -139,6 +144,33 @@ def flat_boxes(boxes: dict, surface: dict[int, float], ids) -> dict:
     bleed, so it does not count in the rug's size or distances either."""
     return {k: (boxes[k][0], (*boxes[k][1][:2], min(boxes[k][1][2], surface[k])))
             for k in ids if k in boxes and k in surface}
+
+
+def thin_categories(prior, voxel_size: float) -> frozenset[str]:
+    """Categories at most two lattice cells deep in ``prior`` (median footprint over median long
+    side, on the voxels' lattice): a picture, a mirror, a wall clock, a book. A field's surface is
+    a few voxels thick, so such an object's box comes out two or three times as deep as the
+    object, and its volume (what "larger" and "smaller" compare) as much too large: a picture
+    larger than the trash can under it. Their boxes are made one cell deep
+    (:func:`thin_boxes`)."""
+    return frozenset(label for label, side in prior.side.items()
+                     if prior.knows(label) and prior.median[label] <= 2.0 * voxel_size * side)
+
+
+def thin_boxes(boxes: dict, ids, voxel_size: float) -> dict:
+    """The boxes (id -> (min xyz, max xyz)) of the thin instances ``ids``
+    (:func:`thin_categories`) with their shorter horizontal side cut to at most ``voxel_size``
+    about its centre."""
+    out = {}
+    for k in ids:
+        if k not in boxes:
+            continue
+        lo, hi = np.asarray(boxes[k][0], float), np.asarray(boxes[k][1], float)
+        axis = int(np.argmin((hi - lo)[:2]))
+        mid, half = (lo[axis] + hi[axis]) / 2.0, min(hi[axis] - lo[axis], voxel_size) / 2.0
+        lo[axis], hi[axis] = mid - half, mid + half
+        out[k] = (tuple(float(v) for v in lo), tuple(float(v) for v in hi))
+    return out
 
 
 def _split_resting(vox, probs: np.ndarray, node_instance: np.ndarray, members: dict,
