@@ -272,3 +272,6 @@ def test_a_pictures_box_is_one_cell_deep_and_no_longer_larger_than_a_trash_can()
     assert box_size(Instance(0, "picture", 0, *thin[0])) < box_size(can_i)
     # a box already one cell deep, or thinner, keeps its depth
     np.testing.assert_allclose(thin_boxes(thin, [0], V)[0], thin[0])
+    # a book lying flat on a shelf is thinnest in height: its box stays where it rests
+    flat = {2: ((0.0, 0.0, 0.5), (0.2, 0.16, 0.58))}
+    assert thin_boxes(flat, [2], V) == {}

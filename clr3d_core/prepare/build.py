@@ -151,22 +151,25 @@ def thin_categories(prior, voxel_size: float) -> frozenset[str]:
     side, on the voxels' lattice): a picture, a mirror, a wall clock, a book. A field's surface is
     a few voxels thick, so such an object's box comes out two or three times as deep as the
     object, and its volume (what "larger" and "smaller" compare) as much too large: a picture
-    larger than the trash can under it. Their boxes are made one cell deep
-    (:func:`thin_boxes`)."""
+    larger than the trash can under it. Their boxes are made one cell deep where that depth is
+    horizontal (:func:`thin_boxes`)."""
     return frozenset(label for label, side in prior.side.items()
                      if prior.knows(label) and prior.median[label] <= 2.0 * voxel_size * side)
 
 
 def thin_boxes(boxes: dict, ids, voxel_size: float) -> dict:
     """The boxes (id -> (min xyz, max xyz)) of the thin instances ``ids``
-    (:func:`thin_categories`) with their shorter horizontal side cut to at most ``voxel_size``
-    about its centre."""
+    (:func:`thin_categories`) whose thinnest side is horizontal (a picture on a wall, a book
+    standing on a shelf), that side cut to at most ``voxel_size`` about its centre; a box
+    thinnest in height (a book lying flat) is left as it is, its bottom where it rests."""
     out = {}
     for k in ids:
         if k not in boxes:
             continue
         lo, hi = np.asarray(boxes[k][0], float), np.asarray(boxes[k][1], float)
-        axis = int(np.argmin((hi - lo)[:2]))
+        axis = int(np.argmin(hi - lo))
+        if axis == 2:
+            continue
         mid, half = (lo[axis] + hi[axis]) / 2.0, min(hi[axis] - lo[axis], voxel_size) / 2.0
         lo[axis], hi[axis] = mid - half, mid + half
         out[k] = (tuple(float(v) for v in lo), tuple(float(v) for v in hi))
