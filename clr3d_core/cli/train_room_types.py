@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -93,11 +94,11 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
 
     with ProgressBar("layouts", enabled=not getattr(args, "json", False)) as bar:
         model = learn_room_types(truths(bar))
+    seeds = {lv: [s for level, s in layouts if level == lv] for lv in levels}
     training = {"command": shlex.join(words), "levels": list(levels), "scenes": args.scenes,
-                "seeds": {lv: [args.seed + SEED_STRIDE * k, args.seed + SEED_STRIDE * k
-                               + args.scenes - 1] for k, lv in enumerate(levels)},
+                "seeds": {lv: [min(s), max(s)] for lv, s in seeds.items()},
                 "held_out": [str(d) for d in args.held_out], "rooms": sum(model.rooms.values())}
-    write_json(out, {**model.to_dict(), "training": training})
+    write_json(out, replace(model, training=training).to_dict())
     return {"what": "room-types", "out": str(out), **training,
             "types": dict(sorted(model.rooms.items())), "categories": len(model.categories)}
 

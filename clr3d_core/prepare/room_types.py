@@ -111,8 +111,9 @@ class RoomTypeModel:
             return RoomTypeModel({str(t): int(n) for t, n in d["rooms"].items()},
                                  {str(t): {str(c): int(k) for c, k in cats.items()}
                                   for t, cats in d["present"].items()},
-                                 float(d.get("false_rate", 0.05)),
-                                 float(d.get("miss_rate", 0.3)), dict(d.get("training", {})))
+                                 float(d.get("false_rate", RoomTypeModel.false_rate)),
+                                 float(d.get("miss_rate", RoomTypeModel.miss_rate)),
+                                 dict(d.get("training", {})))
         except InputError as exc:
             raise InputError(str(exc), path) from exc
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
@@ -120,7 +121,7 @@ class RoomTypeModel:
                              f"'present': {{type: {{category: n}}}}}}", path) from exc
 
 
-def learn_room_types(truths: Iterable, training: dict | None = None) -> RoomTypeModel:
+def learn_room_types(truths: Iterable) -> RoomTypeModel:
     """A model from ground-truth scene graphs (:class:`~clr3d_core.scene.GroundTruth`, or
     anything with ``rooms`` (``id``, ``type``) and ``objects`` (``label``, ``room``))."""
     rooms: Counter = Counter()
@@ -132,8 +133,7 @@ def learn_room_types(truths: Iterable, training: dict | None = None) -> RoomType
                 present[room.type][label] += 1
     if not rooms:
         raise InputError("no room to learn room types from")
-    return RoomTypeModel(dict(rooms), {t: dict(c) for t, c in present.items()},
-                         training=training or {})
+    return RoomTypeModel(dict(rooms), {t: dict(c) for t, c in present.items()})
 
 
 def shipped_model_path() -> Path:
