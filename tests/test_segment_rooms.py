@@ -77,6 +77,44 @@ def test_floor_unseen_near_the_camera_behind_a_wall_gap_is_still_room():
     assert sum(r.area for r in leaky.rooms) < sum(r.area for r in seg.rooms) - 4.0
 
 
+def test_a_room_seen_only_through_its_doorway_is_found_by_its_ceiling():
+    """The cameras stayed in the west room and looked through the doorway: of the east room's
+    floor only a strip by the door was seen, but its ceiling was. Ceiling nodes lower than the
+    wall band's top (a wardrobe's top read as ceiling) mark no floor."""
+    parts = room_pair(0.9)
+    floor = parts[0][0]
+    parts[0] = (floor[(floor[:, 0] < 3.6)], "floor")
+    ceiling = box_shell((0.12, 0.12, 2.6), (5.88, 2.88, 2.6), solid=True)
+    low_ceiling = box_shell((6.5, 0.5, 1.2), (8.5, 2.5, 1.2), solid=True)
+    names = NAMES + ("ceiling",)
+    vox = voxels_from(parts + [(ceiling, "ceiling"), (low_ceiling, "ceiling")], names)
+    seg = segment(vox, SegmentConfig(), PRIOR)
+    assert len(seg.rooms) == 2
+    assert sorted(r.area for r in seg.rooms) == pytest.approx([9.0, 9.0], rel=0.12)
+    assert max(float(np.asarray(r.polygon)[:, 0].max()) for r in seg.rooms) < 6.3
+    floor_only = segment(vox, SegmentConfig(ceiling_labels=()), PRIOR)
+    assert len(floor_only.rooms) == 1 and floor_only.rooms[0].area < 12.0
+
+
+def _blocked(plan, x, y):
+    i, j = np.rint((np.array([x, y]) - np.asarray(plan.origin)) / plan.cell_size).astype(int)
+    return bool(plan.walls[i, j])
+
+
+def test_a_door_blocks_only_under_its_lintel_and_an_open_leaf_blocks_nothing():
+    """A closed door fills the doorway of the shared wall (the wall goes on above it); a second
+    door's leaf stands open into the east room, with only air above it."""
+    parts = room_pair(0.9)
+    closed = box_shell((2.95, 1.05, 0.0), (3.05, 1.95, 2.0), solid=True)
+    leaf = box_shell((3.1, 0.6, 0.0), (4.1, 0.64, 2.0))
+    vox = voxels_from(parts + [(closed, "door"), (leaf, "door")], NAMES)
+    plan = segment(vox, SegmentConfig(), PRIOR).plan
+    assert _blocked(plan, 3.0, 1.5) and _blocked(plan, 3.0, 0.5)
+    assert not any(_blocked(plan, x, 0.62) for x in (3.4, 3.7, 4.0))
+    as_walls = segment(vox, SegmentConfig(wall_labels=("wall", "door"), door_labels=()), PRIOR)
+    assert all(_blocked(as_walls.plan, x, 0.62) for x in (3.4, 3.7, 4.0))
+
+
 def test_an_outdoor_notch_between_two_wings_is_not_a_room():
     """Two walled rooms 0.9 m apart: the seal closes the notch between them, but its rim is all
     wall, so it is not unseen floor."""

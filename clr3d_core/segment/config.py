@@ -167,9 +167,19 @@ class SegmentConfig:
              "clr3d_core.segment.overlap); 0 turns the rule off")
     skip_labels: tuple[str, ...] = option(STRUCTURE_LABELS, "labels not segmented into object "
                                                             "instances (the building's structure)")
-    wall_labels: tuple[str, ...] = option(
-        ("wall", "door"), "labels that are barriers between rooms")
+    wall_labels: tuple[str, ...] = option(("wall",), "labels that are barriers between rooms")
+    door_labels: tuple[str, ...] = option(
+        ("door",), "labels that are barriers only in a wall's line: a door node blocks its cell "
+                   "where a wall node higher than wall_band[1] lies within wall_gap (the lintel "
+                   "over a doorway, or the wall a misread door is part of); a door leaf standing "
+                   "open into a room has only ceiling above it and blocks nothing, so it cannot "
+                   "cut a corner of the room off as a room of its own")
     floor_labels: tuple[str, ...] = option(("floor",), "labels of the walkable floor")
+    ceiling_labels: tuple[str, ...] = option(
+        ("ceiling",), "labels of the ceiling: cells under a ceiling node more than "
+                      "wall_band[1] above the floor count as floor, since a room the cameras "
+                      "only looked into shows its ceiling but hardly any of its floor; () turns "
+                      "this off")
     floor_height: float = option(
         0.3, "nodes of other (non-barrier) labels up to this height above the floor, metres, also "
              "mark floor cells: rugs, and the feet and bases of furniture that hide the floor")

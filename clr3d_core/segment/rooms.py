@@ -2,11 +2,16 @@
 
 On an xy raster of ``cfg.cell_size`` cells (:class:`~clr3d_core.segment.structures.FloorPlan`):
 
-1. **Walls**: cells holding a barrier voxel (``cfg.wall_labels``) between ``cfg.wall_band``
+1. **Walls**: cells holding a wall voxel (``cfg.wall_labels``) between ``cfg.wall_band``
    metres above the floor — the lintel above a doorway is outside the band, so a doorway is a
-   gap; gaps up to ``cfg.wall_gap`` wide (the unseen inside of a wall) are closed.
-2. **Free floor**: cells with a floor voxel or a voxel of another label less than
-   ``cfg.floor_height`` above the floor (a rug, the feet of furniture), with holes filled
+   gap; gaps up to ``cfg.wall_gap`` wide (the unseen inside of a wall) are closed. A door
+   voxel (``cfg.door_labels``) in the band blocks its cell only beneath a wall voxel above the
+   band: a closed door under its lintel does, a door leaf standing open into a room does not
+   (it would fence off a corner of the room).
+2. **Free floor**: cells with a floor voxel, a voxel of another label less than
+   ``cfg.floor_height`` above the floor (a rug, the feet of furniture) or a ceiling voxel above
+   the wall band (a room the cameras only looked into through its doorway shows its ceiling
+   and walls, and hardly any floor past the furniture), with holes filled
    (floor hidden under furniture, or unseen near the cameras) where walls and floor enclose
    them up to openings of ``cfg.seal_gap`` and at least ``cfg.hole_floor_fraction`` of a hole's
    rim is floor (an outdoor notch between two wings is rimmed by walls), minus the wall cells.
@@ -96,6 +101,24 @@ def _raster(points: np.ndarray, origin: np.ndarray, cell: float, shape) -> np.nd
     return mask
 
 
+def _barriers(voxels: VoxelLabels, cfg: SegmentConfig, floor_z: float, origin: np.ndarray,
+              cell: float, shape) -> np.ndarray:
+    """(shape) bool raster of the cells a wall node in the wall band blocks, and those a door
+    node in the band blocks beneath a wall node above the band (``cfg.door_labels``)."""
+    from scipy import ndimage
+
+    z = voxels.points[:, 2] - floor_z
+    in_band = (z >= cfg.wall_band[0]) & (z <= cfg.wall_band[1])
+    wall = _nodes_of(voxels, cfg.wall_labels)
+    walls = _raster(voxels.points[wall & in_band], origin, cell, shape)
+    door = _nodes_of(voxels, cfg.door_labels) & in_band
+    if door.any():
+        lintel = _raster(voxels.points[wall & (z > cfg.wall_band[1])], origin, cell, shape)
+        lintel = ndimage.binary_dilation(lintel, _disk(cfg.wall_gap / cell))
+        walls |= _raster(voxels.points[door], origin, cell, shape) & lintel
+    return walls
+
+
 def floor_plan(voxels: VoxelLabels, cfg: SegmentConfig | None = None) -> FloorPlan | None:
     """The room raster of the scene, or None when no floor voxel is labelled."""
     from scipy import ndimage
@@ -111,15 +134,15 @@ def floor_plan(voxels: VoxelLabels, cfg: SegmentConfig | None = None) -> FloorPl
     lo = voxels.points[:, :2].min(0) - pad * cell
     shape = tuple(int(s) for s in np.ceil((voxels.points[:, :2].max(0) + pad * cell - lo)
                                           / cell).astype(int) + 1)
-    wall_pts = voxels.points[_nodes_of(voxels, cfg.wall_labels)]
-    band = (wall_pts[:, 2] >= floor_z + cfg.wall_band[0]) & \
-           (wall_pts[:, 2] <= floor_z + cfg.wall_band[1])
-    walls = _raster(wall_pts[band], lo, cell, shape)
+    walls = _barriers(voxels, cfg, floor_z, lo, cell, shape)
     walls = ndimage.binary_closing(walls, _disk(cfg.wall_gap / cell / 2 + 0.5))
-    barrier = _nodes_of(voxels, cfg.wall_labels)
+    barrier = _nodes_of(voxels, cfg.wall_labels) | _nodes_of(voxels, cfg.door_labels)
     low = ~floor_sel & ~barrier & (voxels.labels >= 0) & \
         (voxels.points[:, 2] <= floor_z + cfg.floor_height)
-    floor = _raster(floor_pts, lo, cell, shape) | _raster(voxels.points[low], lo, cell, shape)
+    ceiling_pts = voxels.points[_nodes_of(voxels, cfg.ceiling_labels)]
+    ceiling_pts = ceiling_pts[ceiling_pts[:, 2] > floor_z + cfg.wall_band[1]]
+    floor = _raster(floor_pts, lo, cell, shape) | _raster(voxels.points[low], lo, cell, shape) \
+        | _raster(ceiling_pts, lo, cell, shape)
     floor = ndimage.binary_closing(floor, np.ones((3, 3), bool))
     holes = _enclosed(floor | walls, cfg.seal_gap / 2 / cell) & ~(floor | walls)
     free = (floor | _floor_holes(holes, floor & ~walls, cfg.hole_floor_fraction)) & ~walls
