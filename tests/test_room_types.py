@@ -44,6 +44,28 @@ def test_a_missing_sofa_makes_a_dining_room_and_one_false_label_does_not_overrul
     assert max(scores, key=scores.get) == "bedroom"
 
 
+def test_a_scene_has_no_more_rooms_of_a_type_than_a_training_layout_had():
+    model = learn_room_types([_truth(("dining room", DINING), ("living room", LIVING))] * 20
+                             + [_truth(("bedroom", ["bed"]), ("bedroom", ["bed", "picture"]),
+                                       ("living room", LIVING))] * 5)
+    assert model.most == {"dining room": 1, "living room": 1, "bedroom": 2}
+    false_sofa = ["table", "chair", "chair", "plant", "sofa", "coffee table"]
+    # alone, a dining room with a false sofa and coffee table reads as a living room ...
+    assert model.infer(false_sofa, "room") == "living room"
+    # ... but beside the scene's real living room it is the dining room
+    assert model.infer_rooms([LIVING, false_sofa], "room") == ["living room", "dining room"]
+    assert model.infer_rooms([["bed"], ["bed", "picture"]], "room") == ["bedroom", "bedroom"]
+    assert model.infer_rooms([["no such category"], LIVING], "room") == ["room", "living room"]
+    assert model.infer_rooms([], "room") == []
+    # a model without 'most' (an older file) limits nothing
+    free = RoomTypeModel(model.rooms, model.present)
+    assert free.infer_rooms([LIVING, false_sofa], "room") == ["living room", "living room"]
+    # more rooms than the limits allow in all: each room by itself
+    assert model.infer_rooms([LIVING] * 5, "room") == ["living room"] * 5
+    with pytest.raises(InputError, match="'most'"):
+        RoomTypeModel(model.rooms, model.present, {"garage": 1})
+
+
 def test_a_room_of_unknown_categories_keeps_the_generic_type():
     assert MODEL.infer([], "room") == "room"
     assert infer_room_type(["no such category"], MODEL) == "room"

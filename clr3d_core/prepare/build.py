@@ -41,7 +41,7 @@ from .boxes import instance_boxes, surface_heights
 from .likeness import instance_likeness, lseg_probabilities
 from .resting import RestingConfig, resting_label, resting_pieces
 from .room_types import shipped_model
-from .rooms import GENERIC_ROOM, infer_room_type
+from .rooms import GENERIC_ROOM, infer_room_types
 from .store import FEATURES, load_prepared, save_prepared
 from .structures import LabelledMesh, PreparedScene
 
@@ -108,11 +108,10 @@ def prepare_scene(scene, features: str = "lseg", method: str = "default", preset
     instances = tuple(Instance(k, label, room, *boxes.get(k, seg_boxes.get(k)),
                                vox.points[nodes], surface.get(k))
                       for k, (label, room, nodes) in sorted(members.items()))
-    room_types = shipped_model()
-    rooms = tuple(Room(r.id, infer_room_type((i.label for i in instances if i.room == r.id),
-                                             room_types),
-                       tuple((float(x), float(y)) for x, y in r.polygon))
-                  for r in seg.rooms)
+    types = infer_room_types([[i.label for i in instances if i.room == r.id]
+                              for r in seg.rooms], shipped_model())
+    rooms = tuple(Room(r.id, t, tuple((float(x), float(y)) for x, y in r.polygon))
+                  for r, t in zip(seg.rooms, types))
     check(cancel)
     mesh = _labelled_mesh(scene, vox, node_instance, seg.plan)
     notes = (*ls.notes, f"{len(instances)} instances ({method}), {len(rooms)} rooms "

@@ -13,6 +13,14 @@ categories are ``F`` scores, for each type::
 over the categories the model knows, and takes the type of highest score. A room holding no
 category the model knows stays ``"room"``.
 
+The rooms of one scene are typed together (:meth:`RoomTypeModel.infer_rooms`): no type is given
+to more rooms than the most rooms of that type one training layout held (``most``: a house of
+the generator has one living room, kitchen and dining room, and up to three bedrooms), and
+under that limit the types maximise the sum of the rooms' scores (an assignment problem, each
+type offering ``most`` slots). A dining room that a false sofa makes look like a living room
+then stays a dining room when the house's real living room scores higher as one. A model without
+``most`` (files written before it) limits nothing.
+
 Why absence matters: with the catalog's lists of where each category may appear
 (:mod:`.rooms`, the fallback when no model is shipped), a dining room of a table, chairs,
 plants and pictures ties with a living room, which may hold all of them too; a living room
@@ -25,8 +33,8 @@ prototype learnt from 700 layouts typed 57-58 with either rate anywhere in 0.02-
 sliver of a room holding one picture.
 
 The model file (``assets/models/room_types.json``, made by ``clr3d train room-types``) holds
-``rooms`` (type -> training rooms), ``present`` (type -> category -> rooms holding it), the two
-rates and a ``training`` record.
+``rooms`` (type -> training rooms), ``present`` (type -> category -> rooms holding it),
+``most`` (type -> most rooms of it in one layout), the two rates and a ``training`` record.
 """
 
 from __future__ import annotations
@@ -34,9 +42,11 @@ from __future__ import annotations
 import json
 import math
 from collections import Counter, defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import InputError
 
@@ -50,6 +60,7 @@ class RoomTypeModel:
 
     rooms: dict[str, int]
     present: dict[str, dict[str, int]]
+    most: dict[str, int] = field(default_factory=dict)
     false_rate: float = 0.05
     miss_rate: float = 0.3
     training: dict = field(default_factory=dict)
@@ -62,6 +73,9 @@ class RoomTypeModel:
                 for k in cats.values()):
             raise InputError("a room-type model's 'present' counts must name its types and lie "
                              "between 0 and the type's room count")
+        if set(self.most) - set(self.rooms) or any(n < 1 for n in self.most.values()):
+            raise InputError("a room-type model's 'most' must name its types, each with at "
+                             "least 1 room")
         if not (0 <= self.false_rate and 0 <= self.miss_rate
                 and self.false_rate + self.miss_rate < 1):
             raise InputError(f"false_rate and miss_rate must be >= 0 with a sum below 1, got "
@@ -96,10 +110,33 @@ class RoomTypeModel:
         scores = self.scores(labels)
         return max(sorted(scores), key=scores.__getitem__)
 
+    def infer_rooms(self, rooms: Sequence[Iterable[str]], generic: str) -> list[str]:
+        """The types of the rooms of one scene, ``rooms[k]`` the labels found in room ``k``:
+        jointly likeliest with no type on more rooms than ``most`` allows (module docstring);
+        ``generic`` for a room with no category the model knows. A scene with more rooms
+        than the limits allow in all has each room typed by itself (:meth:`infer`)."""
+        from scipy.optimize import linear_sum_assignment
+
+        rooms = [list(labels) for labels in rooms]
+        known = [k for k, labels in enumerate(rooms) if set(labels) & self.categories]
+        out = [generic] * len(rooms)
+        if not known:
+            return out
+        slots = [t for t in sorted(self.rooms)
+                 for _ in range(min(self.most.get(t, len(known)), len(known)))]
+        if len(slots) < len(known):  # more rooms than any training layout: no limit fits
+            return [self.infer(labels, generic) for labels in rooms]
+        scores = [self.scores(rooms[k]) for k in known]
+        cost = np.array([[-sc[t] for t in slots] for sc in scores])
+        rows, cols = linear_sum_assignment(cost)
+        for r, c in zip(rows, cols):
+            out[known[r]] = slots[c]
+        return out
+
     def to_dict(self) -> dict:
         return {"rooms": dict(self.rooms), "present": {t: dict(c) for t, c in
                                                        self.present.items()},
-                "false_rate": self.false_rate, "miss_rate": self.miss_rate,
+                "most": dict(self.most), "false_rate": self.false_rate, "miss_rate": self.miss_rate,
                 "training": dict(self.training)}
 
     @staticmethod
@@ -111,6 +148,7 @@ class RoomTypeModel:
             return RoomTypeModel({str(t): int(n) for t, n in d["rooms"].items()},
                                  {str(t): {str(c): int(k) for c, k in cats.items()}
                                   for t, cats in d["present"].items()},
+                                 {str(t): int(n) for t, n in d.get("most", {}).items()},
                                  float(d.get("false_rate", RoomTypeModel.false_rate)),
                                  float(d.get("miss_rate", RoomTypeModel.miss_rate)),
                                  dict(d.get("training", {})))
@@ -126,14 +164,17 @@ def learn_room_types(truths: Iterable) -> RoomTypeModel:
     anything with ``rooms`` (``id``, ``type``) and ``objects`` (``label``, ``room``))."""
     rooms: Counter = Counter()
     present: dict[str, Counter] = defaultdict(Counter)
+    most: Counter = Counter()
     for gt in truths:
+        for t, n in Counter(room.type for room in gt.rooms).items():
+            most[t] = max(most[t], n)
         for room in gt.rooms:
             rooms[room.type] += 1
             for label in {o.label for o in gt.objects if o.room == room.id}:
                 present[room.type][label] += 1
     if not rooms:
         raise InputError("no room to learn room types from")
-    return RoomTypeModel(dict(rooms), {t: dict(c) for t, c in present.items()})
+    return RoomTypeModel(dict(rooms), {t: dict(c) for t, c in present.items()}, dict(most))
 
 
 def shipped_model_path() -> Path:

@@ -3,7 +3,8 @@
 Segmentation finds rooms as floor regions between walls; it does not know a kitchen from a
 bedroom. With a room-type model (:mod:`.room_types`, learnt from ground truth and shipped as
 ``assets/models/room_types.json``) a room takes the type its found categories, present and
-absent, make likeliest. Without one, each generator category lists the room types it typically
+absent, make likeliest, the scene's rooms typed together (no more living rooms than a house
+has). Without one, each generator category lists the room types it typically
 appears in (:data:`clr3d_core.datagen.catalog.CATEGORIES`, ``rooms``): an instance votes
 ``1 / len(rooms)`` for each of its category's room types, and a room takes the type with the
 most votes. A room with no votes (no instance of a known category, or a tie between types)
@@ -13,11 +14,21 @@ stays ``"room"``.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 from .room_types import RoomTypeModel
 
 GENERIC_ROOM = "room"
+
+
+def infer_room_types(rooms: Sequence[Iterable[str]], model: RoomTypeModel | None = None
+                     ) -> list[str]:
+    """The types of the rooms of one scene, ``rooms[k]`` the object labels found in room ``k``
+    (``"room"`` where nothing tells): by ``model`` when given, jointly
+    (:meth:`RoomTypeModel.infer_rooms`), else room by room by the catalog vote."""
+    if model is not None:
+        return model.infer_rooms(rooms, GENERIC_ROOM)
+    return [infer_room_type(labels) for labels in rooms]
 
 
 def infer_room_type(labels: Iterable[str], model: RoomTypeModel | None = None) -> str:
