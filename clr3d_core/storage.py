@@ -5,11 +5,13 @@ one filesystem), which protects against interrupted processes (Ctrl-C, a crash, 
 are not fsync'ed one by one: a generated house writes ~1,800 of them, and per-file fsync cost ~15 s. Whole output folders (a generated scene, an export) are built in a temporary
 sibling folder and renamed at the end with :func:`atomic_folder`, so an interrupted run leaves
 either nothing or the complete result, and the previous result is kept until the new one is whole.
+Beside them, :func:`file_digest` names a file by its content for the keys of caches.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
 import json
 import os
@@ -36,6 +38,12 @@ def _tmp_sibling(path: Path, suffix: str = "") -> Path:
     os.close(fd)
     os.chmod(name, 0o666 & ~_umask())  # mkstemp makes 0600 files
     return Path(name)
+
+
+def file_digest(path: str | Path) -> str:
+    """First 16 hex digits of the SHA-256 of the file at ``path`` (a model or weights file, for
+    cache keys: unlike its size and mtime, a copy or a fresh clone keeps it)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def write_bytes(path: str | Path, data: bytes) -> None:

@@ -1,6 +1,7 @@
 """Atomic writes keep the previous result until the new one is complete."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -69,3 +70,13 @@ def test_written_files_and_folders_get_ordinary_permissions(tmp_path):
         os.umask(mask)
     assert stat.S_IMODE((tmp_path / "f.txt").stat().st_mode) == 0o644
     assert stat.S_IMODE((tmp_path / "d").stat().st_mode) == 0o755
+
+
+def test_a_file_digest_names_the_content_not_the_copy(tmp_path):
+    a, b = tmp_path / "a.bin", tmp_path / "b.bin"
+    a.write_bytes(b"weights")
+    b.write_bytes(b"weights")
+    os.utime(b, ns=(1, 1))
+    assert storage.file_digest(a) == storage.file_digest(b) and len(storage.file_digest(a)) == 16
+    b.write_bytes(b"weightz")
+    assert storage.file_digest(a) != storage.file_digest(b)

@@ -29,7 +29,6 @@ equals the pooled direction until training teaches it otherwise.
 
 from __future__ import annotations
 
-import hashlib
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -39,6 +38,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import InputError
+from ..storage import file_digest
 
 if TYPE_CHECKING:
     from .head_guard import SmallObjectGuard
@@ -348,11 +348,6 @@ def load_context_head(path: str | Path | None = None) -> ContextHead:
     return head
 
 
-def weights_digest(path: str | Path) -> str:
-    """First 16 hex digits of the SHA-256 of a weights file (for cache keys)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
-
-
 def resolve_head(spec: str | Path | None = "default") -> ContextHead | None:
     """The head to apply: ``"none"`` (or None) -> no head; ``"default"`` -> the shipped weights
     when the file exists, else no head; anything else -> the weights at that path (InputError
@@ -367,7 +362,7 @@ def resolve_head(spec: str | Path | None = "default") -> ContextHead | None:
         path = Path(spec)
         if not path.is_file():
             raise InputError("context-head weights not found", path)
-    key = (str(path.resolve()), weights_digest(path))
+    key = (str(path.resolve()), file_digest(path))
     if key not in _LOADED:
         _LOADED[key] = load_context_head(path)
     return _LOADED[key]
@@ -378,7 +373,7 @@ def head_key(head: ContextHead | None) -> dict:
     head)."""
     if head is None:
         return {"context_head": None}
-    digest = weights_digest(head.path) if head.path is not None else "unsaved"
+    digest = file_digest(head.path) if head.path is not None else "unsaved"
     return _key(digest, head.meta.get("guard"))
 
 
@@ -397,7 +392,7 @@ def default_head_key(features: str = "lseg") -> dict:
     path = shipped_head_path()
     if not path.is_file():
         return {"context_head": None}
-    return _key(weights_digest(path), read_metadata(path).get("guard"))
+    return _key(file_digest(path), read_metadata(path).get("guard"))
 
 
 def refine_voxel_features(head: ContextHead, ctx: VoxelContext,

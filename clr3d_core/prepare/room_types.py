@@ -194,7 +194,7 @@ def shipped_model() -> RoomTypeModel | None:
 
 def room_types_key() -> dict:
     """``{"room_types": digest}`` of the shipped model file for cache keys; ``{}`` without one."""
-    from ..segment.prior import prior_digest
+    from ..storage import file_digest
 
     path = shipped_model_path()
-    return {"room_types": prior_digest(path)} if path.is_file() else {}
+    return {"room_types": file_digest(path)} if path.is_file() else {}

@@ -32,7 +32,6 @@ is its identity in cache keys.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 from dataclasses import dataclass, field, replace
@@ -41,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..storage import file_digest
 
 log = logging.getLogger(__name__)
 
@@ -390,14 +390,9 @@ def default_prior() -> SizePrior:
     return SizePrior.load(path)
 
 
-def prior_digest(path: str | Path) -> str:
-    """First 16 hex digits of the SHA-256 of a prior file (for cache keys)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
-
-
 def default_prior_key() -> dict:
     """``{"size_prior": digest}`` of the prior file :func:`default_prior` reads, for the keys of
     caches built with it; ``{}`` when the typical prior applies (so caches made before a prior
     was shipped, all with the typical sizes, stay valid)."""
     path = shipped_prior_path()
-    return {"size_prior": prior_digest(path)} if path.is_file() else {}
+    return {"size_prior": file_digest(path)} if path.is_file() else {}
