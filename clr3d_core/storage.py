@@ -11,6 +11,7 @@ Beside them, :func:`file_digest` names a file by its content for the keys of cac
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import io
 import json
@@ -42,8 +43,17 @@ def _tmp_sibling(path: Path, suffix: str = "") -> Path:
 
 def file_digest(path: str | Path) -> str:
     """First 16 hex digits of the SHA-256 of the file at ``path`` (a model or weights file, for
-    cache keys: unlike its size and mtime, a copy or a fresh clone keeps it)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    cache keys: unlike its size and mtime, a copy or a fresh clone keeps it). Read once per
+    process while the file's size and mtime stay the same."""
+    path = Path(path).resolve()
+    st = path.stat()
+    return _digest(path, st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _digest(path: Path, size: int, mtime_ns: int) -> str:
+    """The digest of ``path``; ``size`` and ``mtime_ns`` only key the cache."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
 def write_bytes(path: str | Path, data: bytes) -> None:

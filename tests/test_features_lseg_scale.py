@@ -4,6 +4,7 @@ trained at (``meta["focal_px"]``), so a capture's resolution does not change wha
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +65,14 @@ def test_extractor_rescales_by_the_frame_and_caches_key_on_the_focal(tmp_path, m
     meta = json.loads(path.with_suffix(".json").read_text())
     path.with_suffix(".json").write_text(json.dumps({**meta, "focal_px": 64.0}))
     assert extractor_key("lseg")["focal_px"] == 64.0 != key["focal_px"]
+    # the weights are named by their content: a copy (a fresh clone) keeps the key
+    copy = tmp_path / "copy" / "w.pt"
+    copy.parent.mkdir()
+    copy.write_bytes(path.read_bytes())
+    copy.with_suffix(".json").write_bytes(path.with_suffix(".json").read_bytes())
+    os.utime(copy, ns=(10**9, 10**9))
+    monkeypatch.setenv(WEIGHTS_ENV, str(copy))
+    assert extractor_key("lseg") == {**key, "focal_px": 64.0}
     path.with_suffix(".json").write_text("{not json")
     assert recorded_focal(path) is None
 

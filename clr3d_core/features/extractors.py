@@ -124,19 +124,19 @@ def get_extractor(name: str = DEFAULT_EXTRACTOR, **options: Any) -> PixelFeature
 
 def extractor_key(name: str) -> dict:
     """What identifies the features extractor ``name`` gives, for cache keys: for ``lseg`` the
-    size and modification time of the shipped weights and the training focal length their
-    ``.json`` records (the input scale, :mod:`.lseg`), so caches of pixel features are rebuilt
-    when either changes; nothing for the extractors without weights."""
+    digest of the shipped weights' content (:func:`~clr3d_core.storage.file_digest`: a fresh
+    clone or a copy of the tree keeps its caches, new weights rebuild them) and the training
+    focal length their ``.json`` records (the input scale, :mod:`.lseg`); nothing for the
+    extractors without weights."""
     if name != "lseg":
         return {}
+    from ..storage import file_digest
     from .lseg import recorded_focal, shipped_weights_path
 
     path = shipped_weights_path()
     if not path.is_file():
         return {"weights": None}
-    st = path.stat()
-    return {"weights_size": st.st_size, "weights_mtime_ns": st.st_mtime_ns,
-            "focal_px": recorded_focal(path)}
+    return {"weights": file_digest(path), "focal_px": recorded_focal(path)}
 
 
 # ---------------------------------------------------------------------------------------------
