@@ -189,10 +189,11 @@ def test_shipped_weights_segment_a_new_scene(tmp_path):
     assert scores.miou > MIN_MIOU
 
 
-# Margins below what the shipped weights score on this scene (mIoU 0.623, pixel accuracy 0.931
-# at their training focal length; 0.587 / 0.922 with its 128 px views embedded as they are; the
-# previous three weights scored 0.494 / 0.887, 0.482 / 0.880 and 0.333 / 0.868 as they are,
-# randomly initialised ones 0.0 / 0.0): the previous weights fail it.
+# Margins below what the shipped weights score on this scene (mIoU 0.659, pixel accuracy 0.935
+# at their training focal length, 128 px; the weights they were fine-tuned from scored 0.623 /
+# 0.931 at theirs and 0.587 / 0.922 with its 128 px views embedded as they are; the three before
+# those 0.494 / 0.887, 0.482 / 0.880 and 0.333 / 0.868 as they are, randomly initialised ones
+# 0.0 / 0.0): the weights of three and more generations ago fail it.
 MIN_PIXEL_ACCURACY = 0.87
 MIN_MIOU = 0.53
 

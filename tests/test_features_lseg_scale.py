@@ -78,10 +78,11 @@ def test_extractor_rescales_by_the_frame_and_caches_key_on_the_focal(tmp_path, m
 
 
 @pytest.mark.skipif(not shipped_weights_path().is_file(), reason="no shipped lseg weights")
-def test_views_at_twice_the_resolution_are_segmented_at_the_training_scale(tmp_path):
-    """Generated 128 px views shown at 256 px (twice the focal length): embedded at the
-    training focal length they segment as well as at 128 px, and better than at their own size
-    (where every object spans twice the pixels it did in training)."""
+def test_views_at_either_resolution_are_segmented_at_the_training_scale(tmp_path):
+    """Generated 128 px views and the same views shown at 256 px (twice the focal length):
+    embedded at the training focal length they segment alike, and the ones whose focal length
+    is not the training one segment better so than at their own size (where every object spans
+    other pixels than it did in training)."""
     from dataclasses import replace
 
     from clr3d_core.datagen.generate import GenerateConfig, generate_scene
@@ -99,10 +100,15 @@ def test_views_at_twice_the_resolution_are_segmented_at_the_training_scale(tmp_p
     vocab = tuple(sorted(set(enc.vocabulary) | set(vocabulary_of(frames))))
     text = np.asarray(shared_text_encoder().encode(list(vocab)), np.float32)
     at_128 = score_frames(frame_embedder(enc), text, vocab, frames).miou
-    scaled = score_frames(frame_embedder(enc), text, vocab, double).miou
-    native = score_frames(lambda f: enc.embed(f.image), text, vocab, double).miou
-    assert scaled == pytest.approx(at_128, abs=0.03)
-    assert scaled > native + 0.03, (scaled, native)   # 0.859 against 0.813 when written
+    at_256 = score_frames(frame_embedder(enc), text, vocab, double).miou
+    assert at_256 == pytest.approx(at_128, abs=0.03)
+    other = min((frames, double), key=lambda fs: -abs(np.log(fs[0].focal / enc.focal_px)))
+    scaled = at_128 if other is frames else at_256
+    native = score_frames(lambda f: enc.embed(f.image), text, vocab, other).miou
+    assert scaled > native + 0.03, (scaled, native)
+    # written with weights trained at 128 px (focal 128): 0.887 at 128 px, 0.874 at 256 px,
+    # 0.619 with the 128 px views as they are; the weights before them (focal 80) gave 0.860,
+    # 0.859, and 0.813 with the 256 px views as they are
 
 
 def test_training_focal_is_the_median_and_unknown_when_a_frame_lacks_one():

@@ -19,11 +19,12 @@ the :class:`PixelEncoderConfig`, the label vocabulary and the figures of the run
 They are made by ``clr3d train pixel-encoder`` (:mod:`.lseg_train`).
 
 **Input scale.** A convolutional encoder knows objects at the size in pixels it was trained on.
-The weights record the focal length of their training frames (``meta["focal_px"]``, pixels; 80
-for 160 px views with a 90 degree field of view), and :meth:`PixelEncoder.embed` given a frame's
-focal length first resizes the image by ``focal_px / focal``, so that a cup spans as many pixels
-as in training whatever the capture's resolution. With the shipped weights (``clr3d train score
-DATASET --split train``), 2D mIoU rises 0.436 -> 0.592 on 210 frames of 14 generated rooms at
+The weights record the focal length of their training frames (``meta["focal_px"]``, pixels; 128
+for the shipped ones, fine-tuned on 256 px views with a 90 degree field of view), and
+:meth:`PixelEncoder.embed` given a frame's focal length first resizes the image by
+``focal_px / focal``, so that a cup spans as many pixels as in training whatever the capture's
+resolution. With the weights before them (focal 80, 160 px views; ``clr3d train score DATASET
+--split train``), 2D mIoU rises 0.436 -> 0.592 on 210 frames of 14 generated rooms at
 96x72 px and 0.459 -> 0.567 on 110 frames of 11 rooms at 256 px; of the scales tried (0.5-2x the
 image's size), the training focal length was the best or within 0.01 of it on both.
 """
