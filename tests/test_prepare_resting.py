@@ -34,10 +34,16 @@ TABLE = np.vstack([_block(0.0, 1.2, 0.0, 0.8, 0.68, 0.72),
 CUP = _block(0.40, 0.48, 0.20, 0.28, 0.76, 0.84)  # 3 x 3 columns, 3 levels: 27 voxels
 
 
-def _pieces(*parts, cfg=None):
+def _pieces(*parts, cfg=None, loose=None):
     points, inst = _scene(*parts)
     surface = surface_heights(points, inst, V, [0])
-    return points, inst, resting_pieces(points, inst, V, surface, cfg)
+    mask = None if loose is None else loose(inst)
+    return points, inst, resting_pieces(points, inst, V, surface, cfg, mask)
+
+
+def _no_instance(inst):
+    """The loose mask of every voxel no instance holds."""
+    return inst < 0
 
 
 def test_a_cup_read_under_the_tables_label_is_a_piece_of_its_own():
@@ -87,6 +93,30 @@ def test_two_objects_on_one_table_are_two_pieces():
     assert sorted(len(n) for _, n in pieces) == sorted([len(CUP), len(vase)])
 
 
+def test_loose_voxels_over_the_support_are_a_piece():
+    points, inst, pieces = _pieces((0, TABLE), (-1, CUP), loose=_no_instance)
+    assert len(pieces) == 1
+    sid, nodes = pieces[0]
+    assert sid == 0
+    assert np.allclose(np.sort(points[nodes], axis=0), np.sort(CUP, axis=0))
+    _, _, pieces = _pieces((0, TABLE), (-1, CUP))  # no loose mask: only the table's voxels
+    assert pieces == []
+    _, _, pieces = _pieces((0, TABLE), (-1, CUP), loose=lambda inst: np.zeros(len(inst), bool))
+    assert pieces == []
+
+
+def test_loose_voxels_join_the_supports_own_rise():
+    top, bottom = CUP[CUP[:, 2] > 0.78], CUP[CUP[:, 2] <= 0.78]  # a cup read half as table
+    _, _, pieces = _pieces((0, TABLE), (0, bottom), (-1, top), loose=_no_instance)
+    assert [len(n) for _, n in pieces] == [len(CUP)]
+
+
+def test_loose_voxels_beside_the_support_are_not_a_piece():
+    beside = CUP + np.array([1.6, 0.0, 0.0])  # as high as the cup, off the table's columns
+    _, _, pieces = _pieces((0, TABLE), (-1, beside), loose=_no_instance)
+    assert pieces == []
+
+
 def test_resting_label_is_the_likeliest_candidate():
     probs = np.array([[0.5, 0.2, 0.3, 0.0, 0.0],
                       [0.5, 0.4, 0.1, 0.0, 0.0]])
@@ -127,6 +157,33 @@ def test_split_resting_makes_a_new_instance_and_relabels_its_voxels():
     assert (vox.labels[nodes] == 0).all()  # the input is not changed
 
 
+def test_split_resting_finds_an_object_of_no_instance_labelled_as_a_small_category():
+    points, inst = _scene((0, TABLE), (-1, CUP))
+    labels = np.where(inst == 0, 0, 2).astype(np.int64)  # the cup's voxels read "book"
+    vox = VoxelLabels(points, V, labels, NAMES)
+    probs = np.zeros((len(points), len(NAMES)), np.float32)
+    probs[:, 0], probs[:, 1], probs[:, 2] = 0.2, 0.5, 0.3
+    members = {0: ("table", 0, np.flatnonzero(inst == 0))}
+    node_instance = inst.copy()
+    out = _split_resting(vox, probs, node_instance, members, [0], SizePrior.typical())
+    assert sorted(members) == [0, 1]
+    assert (members[1][0], len(members[1][2])) == ("cup", len(CUP))
+    assert (out.labels[members[1][2]] == 1).all()
+    assert len(members[0][2]) == len(TABLE)
+    # voxels of no instance under a label that stands on no furniture stay where they are
+    vox = VoxelLabels(points, V, np.where(inst == 0, 0, 3).astype(np.int64), NAMES)
+    members = {0: ("table", 0, np.flatnonzero(inst == 0))}
+    node_instance = inst.copy()
+    _split_resting(vox, probs, node_instance, members, [0], SizePrior.typical())
+    assert sorted(members) == [0]
+    assert (node_instance[inst < 0] == -1).all()
+    members = {0: ("table", 0, np.flatnonzero(inst == 0))}  # and nothing loose when asked
+    vox = VoxelLabels(points, V, labels, NAMES)
+    _split_resting(vox, probs, inst.copy(), members, [0], SizePrior.typical(),
+                   RestingConfig(loose=False))
+    assert sorted(members) == [0]
+
+
 def test_config_checks():
     with pytest.raises(InputError):
         RestingConfig(min_voxels=0)
@@ -143,3 +200,4 @@ def test_the_prepared_cache_key_holds_the_rule(tmp_path):
 
     key = current_key(tmp_path, "lseg", "default")
     assert key["resting"]["min_voxels"] == RestingConfig().min_voxels
+    assert key["resting"]["loose"] is RestingConfig().loose

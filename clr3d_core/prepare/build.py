@@ -17,8 +17,9 @@
   there too); a category as thin as a picture (:func:`thin_categories`) has a box one cell
   deep;
   with ``lseg`` labels, an object standing on such a support but read under the support's
-  label (a cup on a coffee table read as "coffee table") becomes an instance of its own when it
-  rises above the support's surface apart from every other instance (:mod:`.resting`), and
+  label (a cup on a coffee table read as "coffee table"), or under no instance at all (its few
+  voxels labelled "bowl" dropped as noise), becomes an instance of its own when it rises above
+  the support's surface apart from every other instance (:mod:`.resting`), and
   each instance gets its likeness to every label (:mod:`.likeness`);
 * **mesh**: the field's iso-surface where the depth frames saw a surface
   (:func:`clr3d_core.field.extract_mesh` with the seen mask), each vertex given the concept,
@@ -178,8 +179,9 @@ def thin_boxes(boxes: dict, ids, voxel_size: float) -> dict:
 def _split_resting(vox, probs: np.ndarray, node_instance: np.ndarray, members: dict,
                    supports: list[int], prior, cfg: RestingConfig | None = None):
     """Make each piece of a support that is an object standing on it an instance of its own
-    (:mod:`.resting`), labelled by ``probs`` (M, K) over the categories that stand on furniture
-    (and, with ``cfg.fit_height``, are that tall in ``prior``, a
+    (:mod:`.resting`; with ``cfg.loose`` the voxels of no instance labelled with a category that
+    stands on furniture may join it), labelled by ``probs`` (M, K) over the categories that stand
+    on furniture (and, with ``cfg.fit_height``, are that tall in ``prior``, a
     :class:`~clr3d_core.segment.prior.SizePrior` on the voxels' lattice).
     Updates ``node_instance`` (M,) and ``members`` (id -> (label, room, (n,) nodes)) in place;
     returns the voxels with the pieces' nodes relabelled."""
@@ -189,7 +191,10 @@ def _split_resting(vox, probs: np.ndarray, node_instance: np.ndarray, members: d
     labels = vox.labels.copy()
     surface = surface_heights(vox.points, node_instance, vox.voxel_size, supports)
     on_top = categories_for("surface")
-    for sid, nodes in resting_pieces(vox.points, node_instance, vox.voxel_size, surface, cfg):
+    loose = (np.isin(vox.labels, [k for k, n in enumerate(vox.label_names) if n in on_top])
+             if cfg.loose else None)
+    for sid, nodes in resting_pieces(vox.points, node_instance, vox.voxel_size, surface, cfg,
+                                     loose):
         height = vertical_extent(vox.points[nodes], vox.voxel_size) if cfg.fit_height else None
         k = resting_label(probs[nodes], vox.label_names, on_top, height, prior)
         if k < 0:

@@ -24,6 +24,12 @@ The rule, for each instance whose category has a top surface
   with the highest mean probability over the piece's voxels (the grounding classifier's softmax,
   the one :mod:`.likeness` averages).
 
+With ``RestingConfig.loose``, voxels that no instance holds but that are labelled with a category
+that stands on furniture join the rise where they stand over the support's xy columns: a cup on a
+dining table read as "bowl", only five of its voxels dense enough for the segmentation (fewer
+than an instance needs, so it dropped them as noise), is found as a piece all the same
+(``resting_pieces``' ``loose`` mask).
+
 Measured on the ``lseg`` labels of the decision datasets (training and validation splits of
 ``t_sr``, ``dec_single`` and ``dec_multi``: 40 rooms and multi-room scenes), before it was
 shipped: of the 51 pieces the rule keeps, 46 overlap a ground-truth object of a category that
@@ -33,7 +39,12 @@ object's for 22. Questions right (``clr3d eval --rows CLR3D --iterations 200``, 
 voxels at least, a clearance of 3 voxels, an elongation of 3, a rise of 2.5 voxels) moved the
 three by -6 to +4 questions, none better on all three. The height check on the label came
 after (pieces of 20-28 cm labelled "cup" were vases): 487 -> 489, 500 -> 505, 571 -> 570
-(13 questions right only with it, 7 only without).
+(13 questions right only with it, 7 only without). The loose voxels came last (sixteenth
+session, the shipped ``lseg`` weights of the fifteenth): 523 -> 526 of 615, 536 -> 540 of 691,
+598 -> 601 of 825 (13 questions right only with them, 3 only without: two books on a bookshelf's
+top that the loose voxels join into one, a book read twice). Also refusing a label whose
+footprint the piece is too small for (the segmentation's noise rule) gained nothing there
+(one question fewer on ``dec_multi``).
 
 Conventions: world frame, metres, z up; voxel centres on one lattice of spacing ``voxel_size``.
 """
@@ -62,6 +73,10 @@ class RestingConfig:
              "centre) to the piece; 0: no clearance asked.")
     max_elongation: float = option(
         4.0, "Largest ratio of a piece's footprint long side to its width (area / long side).")
+    loose: bool = option(
+        True, "Voxels that no instance holds but that are labelled with a category that stands "
+              "on furniture (a fragment the segmentation dropped as noise) join the pieces "
+              "over a support's footprint; False: only the support's own voxels.")
     fit_height: bool = option(
         True, "Label a piece only with a category at least as tall, usually, as the piece (the "
               "size prior's largest usual height); False: any category that stands on "
@@ -87,8 +102,8 @@ def _elongation(points: np.ndarray, cell: float) -> float:
 
 
 def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: float,
-                   surfaces: dict[int, float], cfg: RestingConfig | None = None
-                   ) -> list[tuple[int, np.ndarray]]:
+                   surfaces: dict[int, float], cfg: RestingConfig | None = None,
+                   loose: np.ndarray | None = None) -> list[tuple[int, np.ndarray]]:
     """The pieces of supports' voxels that are objects standing on them (module docstring).
 
     Parameters
@@ -97,6 +112,8 @@ def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
     node_instance : (M,) int64 instance id per voxel (-1: none).
     voxel_size : the lattice spacing, metres.
     surfaces : support instance id -> its surface height, metres (world z).
+    loose : optional (M,) bool, voxels that no instance holds and that may join a piece too
+        where they stand over the support's footprint (its xy columns).
 
     Returns
     -------
@@ -118,6 +135,9 @@ def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
     out, taken = [], np.zeros(len(points), bool)
     for sid in sorted(surfaces):
         own = np.flatnonzero(node_instance == sid)
+        if loose is not None:  # the support's voxels and the loose ones over its columns
+            free = np.flatnonzero(loose & (node_instance < 0))
+            own = np.union1d(own, free[_in_columns(ijk[free], ijk[own])])
         up = own[points[own, 2] > surfaces[sid] + cfg.rise_voxels * voxel_size]
         if not len(up):
             continue
@@ -140,10 +160,17 @@ def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
     return out
 
 
+def _in_columns(ijk: np.ndarray, of: np.ndarray) -> np.ndarray:
+    """(n,) bool: whether each lattice index ``ijk`` (n, 3) lies in an xy column of ``of``."""
+    span = int(max(ijk[:, 1].max(initial=0), of[:, 1].max(initial=0))) + 1
+    return np.isin(ijk[:, 0] * span + ijk[:, 1], of[:, 0] * span + of[:, 1])
+
+
 def _down_to_surface(nodes: np.ndarray, own: np.ndarray, ijk: np.ndarray, points: np.ndarray,
                      surface: float, voxel_size: float) -> np.ndarray:
-    """``nodes`` and the support's nodes ``own`` under them, in their xy columns, down to the
-    first level above ``surface``: the object's foot, which the rise left to the support."""
+    """``nodes`` and the support's nodes ``own`` (with the loose ones over its columns) under
+    them, in their xy columns, down to the first level above ``surface``: the object's foot,
+    which the rise left out."""
     cols = {(int(i), int(j)) for i, j in ijk[nodes, :2]}
     low = own[(points[own, 2] > surface + 0.5 * voxel_size)
               & np.array([(int(i), int(j)) in cols for i, j in ijk[own, :2]], bool)]
