@@ -29,6 +29,12 @@ def test_oracle_instances_answer_everything_and_baselines_do_not(dataset):
     assert r["n_questions"] == sum(r["questions_per_family"].values()) > 0
     text = format_table(r)
     assert "CLR3D w/ instance" in text and "overall" in text
+    answers = r["answers"]
+    assert len(answers) == r["n_questions"]
+    assert all(a["answers"]["CLR3D w/ instance"] == a["truth"] for a in answers)
+    freq = sum(a["answers"]["Q-type (freq.)"] == a["truth"] for a in answers)
+    assert abs(100.0 * freq / len(answers) - r["rows"]["Q-type (freq.)"]["overall"]) < 0.01
+    assert {a["family"] for a in answers} <= set(COLUMNS[:-1])
 
 
 def test_scene_rows_prepare_each_scene_and_score_it(dataset):
@@ -47,8 +53,20 @@ def test_eval_command_json_and_refusals(dataset, tmp_path, capsys):
     r = json.loads(capsys.readouterr().out)
     assert rc == 0 and json.loads(out.read_text())["rows"] == r["rows"]
     assert set(r["rows"]["Q-type (freq.)"]) == set(COLUMNS)
+    assert "answers" not in r  # they go to --answers, not into the table
     rc = cli.main(["eval", str(dataset), "--rows", "Q-type (freq.)", "--out", str(out)])
     assert rc == 2 and "already exists" in capsys.readouterr().err
+    answers = tmp_path / "answers.json"
+    rc = cli.main(["eval", str(dataset), "--rows", "Q-type (rand.)", "--answers", str(answers),
+                   "--json"])
+    r = json.loads(capsys.readouterr().out)
+    assert rc == 0 and r["answers_file"] == str(answers)
+    written = json.loads(answers.read_text())
+    assert len(written) == r["n_questions"]
+    assert set(written[0]) == {"scene_id", "question", "family", "template", "truth", "answers"}
+    assert set(written[0]["answers"]) == {"Q-type (rand.)"}
+    rc = cli.main(["eval", str(dataset), "--rows", "Q-type (rand.)", "--answers", str(answers)])
+    assert rc == 2 and "--answers" in capsys.readouterr().err
     rc = cli.main(["eval", str(dataset), "--rows", "nonsense"])
     assert rc == 2 and "unknown Table 1 rows" in capsys.readouterr().err
     rc = cli.main(["eval", str(tmp_path)])

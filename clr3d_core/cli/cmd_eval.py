@@ -44,6 +44,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                         "get right (no scene is prepared)")
     p.add_argument("--out", default=None, metavar="JSON",
                    help="also write the result here (refused if it exists)")
+    p.add_argument("--answers", default=None, metavar="JSON",
+                   help="also write every question of the split with its true answer and "
+                        "each row's, to see which ones fail (refused if it exists)")
 
 
 def _run(args: argparse.Namespace) -> dict[str, Any]:
@@ -53,8 +56,9 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     from ..eval.vqa import EvalConfig, evaluate_dataset
     from ..storage import write_json
 
-    if args.out and Path(args.out).exists():
-        raise OutputExistsError("already exists; choose another --out", args.out)
+    for path, flag in ((args.out, "--out"), (args.answers, "--answers")):
+        if path and Path(path).exists():
+            raise OutputExistsError(f"already exists; choose another {flag}", path)
     if args.bias:
         from ..eval.vqa import bias_report
 
@@ -69,6 +73,10 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                      iterations=args.iterations)
     with ProgressBar("scenes", enabled=not getattr(args, "json", False)) as bar:
         result = evaluate_dataset(args.dataset, cfg, progress=bar)
+    answers = result.pop("answers")
+    if args.answers:
+        write_json(args.answers, answers)
+        result["answers_file"] = str(args.answers)
     if args.out:
         write_json(args.out, result)
     return result

@@ -135,7 +135,9 @@ def evaluate_dataset(dataset: str | Path, cfg: EvalConfig | None = None,
         a batch runner passes answers it computed elsewhere.
 
     Returns ``{"rows": {row: {column: percent}}, "n_questions": n, "n_scenes": s,
-    "per_scene": {scene_id: {row: percent overall}}, "split": ..., ...}``.
+    "per_scene": {scene_id: {row: percent overall}}, "answers": [...], "split": ..., ...}``;
+    ``answers`` holds, per question in scene order, ``{"scene_id", "question", "family",
+    "template", "truth", "answers": {row: answer}}`` (what ``clr3d eval --answers`` writes).
     """
     from ..datagen.dataset import dataset_scene_dirs
     from ..reason.baselines import accuracy_by_family
@@ -174,10 +176,14 @@ def evaluate_dataset(dataset: str | Path, cfg: EvalConfig | None = None,
     table = {row: _columns(accuracy_by_family(test, predictions[row]))
              for row in cfg.rows if row in predictions}
     families = {c: sum(1 for q in test if q.family_name == c) for c in COLUMNS[:-1]}
+    answers = [{"scene_id": q.scene_id, "question": q.question, "family": q.family_name,
+                "template": q.template, "truth": q.answer,
+                "answers": {row: predictions[row][k] for row in table}}
+               for k, q in enumerate(test)]
     return {"rows": table, "n_questions": len(test), "n_scenes": len(scenes),
             "questions_per_family": families, "split": cfg.split, "features": cfg.features,
             "parser": cfg.parser, "relations": cfg.relations, "unseen": cfg.unseen,
-            "per_scene": per_scene}
+            "per_scene": per_scene, "answers": answers}
 
 
 def _columns(acc: dict[str, float]) -> dict[str, float | None]:
