@@ -51,6 +51,13 @@ def test_the_missing_concept_is_the_most_concept_like_object():
     assert 1 in res.highlight
     steps = [t for t in res.trace if t.op == "GET_INSTANCE" and t.value == 1]
     assert steps and "taken as the armchair" in steps[0].summary
+    # a later description that finds the same object as what it is says only that
+    res = run(f"QUERY[category](RELATION_MORE[close]({THE('armchair')}, "
+              f"{THE('refrigerator')}, {THE('sofa')}))", view, presume=True)
+    steps = [t for t in res.trace if t.op == "GET_INSTANCE" and t.value == 1]
+    assert len(steps) == 2
+    assert "taken as the armchair" in steps[0].summary
+    assert steps[1].summary == "object 1 (sofa)"
     # as an anchor: the bed (4.8 m from the sofa) is closer to it than the refrigerator (6.7 m)
     res = run(f"QUERY[category](RELATION_MORE[close]({THE('refrigerator')}, {THE('bed')}, "
               f"{THE('armchair')}))", view, presume=True)

@@ -123,6 +123,7 @@ class ExecutionContext:
         self.presume = presume
         # instance id -> what a definite description presumed it to be (see the module doc)
         self.presumed: dict[int, str] = {}
+        self.presumptions = 0  # how many times a description was presumed, for the trace
         self.backend = backend
         self.require_margin = require_margin
         self.margin = math.inf
@@ -197,6 +198,7 @@ class ExecutionContext:
             raise ExecutionError(f"the question refers to one {concept}, but the scene has none")
         best = -max(scored)[1]
         self.presumed[best] = normalize_concept(concept)
+        self.presumptions += 1
         return best
 
     def nearest_related(self, relation: str, pool: tuple[int, ...],
@@ -264,13 +266,16 @@ class ExecutionContext:
         return scored[0][1]
 
 
-def _summary(kind: str, value: Any, ctx: ExecutionContext) -> tuple[Any, str]:
+def _summary(kind: str, value: Any, ctx: ExecutionContext, presumed: bool = False
+             ) -> tuple[Any, str]:
+    """A step's value as the trace keeps it and a line for people; ``presumed``: the step
+    presumed its object (said only there, not where a later step finds it as what it is)."""
     if kind == "objects":
         labels = [ctx.instance(i).label for i in value]
         return list(value), f"{len(value)} object(s)" + (f": {', '.join(labels)}" if labels else "")
     if kind == "object":
         label = ctx.instance(value).label
-        if value in ctx.presumed:
+        if presumed and value in ctx.presumed:
             return value, (f"object {value} ({label}), taken as the {ctx.presumed[value]}: none "
                            f"was found, and it is the most {ctx.presumed[value]}-like")
         return value, f"object {value} ({label})"
@@ -318,9 +323,10 @@ def execute(program: Program, view: SceneView, relations: "str | RelationBackend
     for i, step in enumerate(program.steps):
         ctx.input_types = tuple(types[j] for j in step.inputs)
         ctx.input_outputs = tuple(outs[j] for j in step.inputs)
+        before = ctx.presumptions
         out = OPERATORS[step.op].fn(ctx, tuple(outs[j].value for j in step.inputs), step.args)
         outs.append(out)
-        value, summary = _summary(types[i], out.value, ctx)
+        value, summary = _summary(types[i], out.value, ctx, ctx.presumptions > before)
         trace.append(TraceStep(i, step.op, step.args, step.inputs, types[i], value, summary))
 
     objects: set[int] = set()
