@@ -51,19 +51,27 @@ def test_the_missing_concept_is_the_most_concept_like_object():
     assert 1 in res.highlight
     steps = [t for t in res.trace if t.op == "GET_INSTANCE" and t.value == 1]
     assert steps and "taken as the armchair" in steps[0].summary
-    # a later description that finds the same object as what it is says only that
-    res = run(f"QUERY[category](RELATION_MORE[close]({THE('armchair')}, "
-              f"{THE('refrigerator')}, {THE('sofa')}))", view, presume=True)
-    steps = [t for t in res.trace if t.op == "GET_INSTANCE" and t.value == 1]
-    assert len(steps) == 2
-    assert "taken as the armchair" in steps[0].summary
-    assert steps[1].summary == "object 1 (sofa)"
+    # a later step that reaches the same object says only what it is
+    later = [t for t in res.trace if t.op == "RELATION_MORE"]
+    assert later[0].value == 1 and later[0].summary == "object 1 (sofa)"
     # as an anchor: the bed (4.8 m from the sofa) is closer to it than the refrigerator (6.7 m)
     res = run(f"QUERY[category](RELATION_MORE[close]({THE('refrigerator')}, {THE('bed')}, "
               f"{THE('armchair')}))", view, presume=True)
     assert res.answer == "bed"
     with pytest.raises(ExecutionError, match="none"):
         run(f"QUERY[category](GET_INSTANCE(FILTER[armchair]()))", view)  # presume is off
+
+
+def test_a_presumed_object_is_not_the_one_another_description_means():
+    view = LikenessView({(1, "armchair"): 0.4, (18, "armchair"): 0.3})
+    # "the sofa" means the scene's one sofa, so the armchair is the next most armchair-like
+    text = (f"QUERY[category](RELATION_MORE[close]({THE('armchair')}, {THE('refrigerator')}, "
+            f"{THE('sofa')}))")
+    res = run(text, view, presume=True)
+    assert dict(res.presumed) == {18: "armchair"}
+    # when that one object is all that looks like an armchair, there is none to presume
+    with pytest.raises(ExecutionError, match="has none"):
+        run(text, LikenessView({(1, "armchair"): 0.4}), presume=True)
 
 
 def test_sets_that_are_counted_or_tested_are_never_presumed():

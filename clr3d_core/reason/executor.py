@@ -34,6 +34,13 @@ the highest relation score, when it misses by at most :data:`NEAR_MISS_M` (metri
 else, when the candidates were FILTER(concept)'s matches, the object in the relation that the
 view finds the most concept-like ("the vase above the wardrobe" when the vase up there was read
 as a clock, or was never found as a vase: among what is above the wardrobe, the most vase-like).
+The presumed object is never one that another definite description of the question surely means
+("which is closer to the lamp, the microwave or the monitor?" with no microwave found: not the
+one object labelled "lamp" or "monitor"), unless nothing else is left; a description surely
+means an object when it is the only one of its concept (with two books, "the book" may still be
+a misread cup). On the decision datasets this turned 4 wrong comparison answers right and none
+wrong (t_sr 526 -> 526 of 615, dec_single 540 -> 541 of 691, dec_multi 601 -> 604 of 825);
+leaving out every object of another named concept instead lost 11 and gained 4.
 The presumed object answers QUERY[category] with the concept the question gave it, and its trace
 step says what was presumed. Sets that are counted or tested for existence are never presumed:
 "is there a cup?" still answers no. Without ``likeness`` (ground-truth scene graphs) nothing is
@@ -134,6 +141,8 @@ class ExecutionContext:
         self._match_cache: dict[tuple[int, str], bool] = {}
         self.input_types: tuple[str, ...] = ()
         self.input_outputs: tuple[Output, ...] = ()
+        # the concepts of the program's definite descriptions GET_INSTANCE(FILTER[c]), normalised
+        self.definites: frozenset[str] = frozenset()
 
     def error(self, message: str) -> ExecutionError:
         return ExecutionError(message)
@@ -189,15 +198,24 @@ class ExecutionContext:
 
     def most_like(self, concept: str, pool: tuple[int, ...]) -> int:
         """The member of ``pool`` the view finds the most like ``concept`` (presupposition of
-        "the <concept>" when none matches); an ExecutionError when the view cannot tell."""
+        "the <concept>" when none matches), leaving out the objects that another definite
+        description of the program surely means (the only one of its concept, ``definites``)
+        while any other is left; an ExecutionError when the view cannot tell."""
+        word = normalize_concept(concept)
+        meant = set()
+        for other in self.definites - {word}:
+            hits = [i for i in self.all_objects if self.matches(i, other)]
+            if len(hits) == 1:
+                meant.add(hits[0])
+        pool = tuple(i for i in pool if i not in meant) or pool
         likeness = getattr(self.view, "likeness", None)
         scored = [] if likeness is None else [
-            (float(likeness(self._inst[i], normalize_concept(concept))), -i) for i in pool]
+            (float(likeness(self._inst[i], word)), -i) for i in pool]
         scored = [s for s in scored if s[0] > 0.0]
         if not scored:
             raise ExecutionError(f"the question refers to one {concept}, but the scene has none")
         best = -max(scored)[1]
-        self.presumed[best] = normalize_concept(concept)
+        self.presumed[best] = word
         self.presumptions += 1
         return best
 
@@ -318,6 +336,9 @@ def execute(program: Program, view: SceneView, relations: "str | RelationBackend
     types = program.validate()
     ctx = ExecutionContext(view, get_relation_backend(relations), require_margin, definite,
                            presume)
+    steps = program.steps
+    ctx.definites = frozenset(normalize_concept(steps[t.inputs[0]].args[0]) for t in steps
+                              if t.op == "GET_INSTANCE" and steps[t.inputs[0]].op == "FILTER")
     outs: list[Output] = []
     trace: list[TraceStep] = []
     for i, step in enumerate(program.steps):
