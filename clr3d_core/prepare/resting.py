@@ -171,9 +171,7 @@ def _down_to_surface(nodes: np.ndarray, own: np.ndarray, ijk: np.ndarray, points
     """``nodes`` and the support's nodes ``own`` (with the loose ones over its columns) under
     them, in their xy columns, down to the first level above ``surface``: the object's foot,
     which the rise left out."""
-    cols = {(int(i), int(j)) for i, j in ijk[nodes, :2]}
-    low = own[(points[own, 2] > surface + 0.5 * voxel_size)
-              & np.array([(int(i), int(j)) in cols for i, j in ijk[own, :2]], bool)]
+    low = own[(points[own, 2] > surface + 0.5 * voxel_size) & _in_columns(ijk[own], ijk[nodes])]
     return np.union1d(nodes, low)
 
 
