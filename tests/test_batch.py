@@ -204,3 +204,39 @@ def test_an_interrupted_ray_run_resumes(ray_local, dataset, tmp_path):
     from clr3d_core.scene import load_scene
 
     assert all(fit_state(load_scene(s), cfg) == "current" for s in scene_dirs(root))
+
+
+def _kill_one_task(title: str, stop) -> int | None:
+    """SIGKILL the first process titled ``title`` (a Ray worker running that task); its pid."""
+    import os
+    import signal
+    from pathlib import Path
+
+    while not stop.is_set():
+        for proc in Path("/proc").glob("[0-9]*"):
+            try:
+                cmdline = (proc / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if cmdline.startswith(title.encode()):
+                os.kill(int(proc.name), signal.SIGKILL)
+                return int(proc.name)
+        stop.wait(0.05)
+    return None
+
+
+def test_a_scene_whose_ray_worker_dies_runs_again(ray_local, dataset, tmp_path):
+    import threading
+
+    root = copy_dataset(dataset, tmp_path / "ds")
+    cfg = TINY.replace(stage="fit", iterations=40)
+    stop, killed = threading.Event(), []
+    killer = threading.Thread(target=lambda: killed.append(_kill_one_task("ray::run_scene", stop)))
+    killer.start()
+    try:
+        r = run_batch(root, cfg, RAY).to_dict()
+    finally:
+        stop.set()
+        killer.join()
+    assert killed[0] is not None, "no Ray worker was seen running a scene"
+    assert r["failed"] == [] and r["done"] == 3

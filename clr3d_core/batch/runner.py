@@ -10,7 +10,9 @@ the same outputs; they differ only in where and how many scenes run at once.
   Each task reserves ``threads`` CPUs and sets torch to that many threads, so Ray never runs
   more tasks on a node than its cores allow; at most ``jobs`` tasks are in flight, and a new one
   is submitted as each finishes. Workers must have CLR3D installed and see the scene folders at
-  the same absolute paths (a shared filesystem). A worker that crashes marks its scene failed.
+  the same absolute paths (a shared filesystem). A scene whose worker dies (out of memory, a lost
+  node, or a worker still dying from an earlier cancel when Ray handed it this task) runs once
+  more on a fresh worker; a second death marks the scene failed.
 
 Cancellation (the cancel token, or Ctrl-C) stops submitting, force-cancels the tasks in flight
 and raises :class:`~clr3d_core.errors.Cancelled`; outputs are written atomically, so the next
@@ -39,6 +41,7 @@ from .tasks import run_scene
 log = logging.getLogger(__name__)
 
 _POLL_S = 0.25  # how often the Ray loop looks at the cancel token
+_RETRIES = 1  # reruns of a scene whose worker died (errors raised by the task are not retried)
 
 
 def ray_installed() -> bool:
@@ -142,7 +145,7 @@ def run_ray(scenes: list[Path], cfg: BatchConfig, ex: ExecutorConfig, plan: Plan
         plan.jobs, plan.threads = jobs, threads
         log.info("Ray: %d node(s), %g CPUs; %d scenes at once, %d torch thread(s) each",
                  len(cpus), sum(cpus), jobs, threads)
-        task = ray.remote(run_scene).options(num_cpus=threads, max_retries=0)
+        task = ray.remote(run_scene).options(num_cpus=threads, max_retries=_RETRIES)
         queue = list(scenes)
         pending: dict = {}
         try:
