@@ -239,4 +239,5 @@ def test_a_scene_whose_ray_worker_dies_runs_again(ray_local, dataset, tmp_path):
         stop.set()
         killer.join()
     assert killed[0] is not None, "no Ray worker was seen running a scene"
-    assert r["failed"] == [] and r["done"] == 3
+    # done, or skipped when the kill came after the scene's outputs were written
+    assert r["failed"] == [] and r["done"] + r["skipped"] == 3
