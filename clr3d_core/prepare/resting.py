@@ -133,10 +133,10 @@ def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
     reach = cfg.clearance_voxels * voxel_size * (1.0 - 1e-6)
     ijk = np.rint((points - points.min(axis=0)) / voxel_size).astype(np.int64)
     out, taken = [], np.zeros(len(points), bool)
+    free = None if loose is None else np.flatnonzero(loose & (node_instance < 0))
     for sid in sorted(surfaces):
         own = np.flatnonzero(node_instance == sid)
-        if loose is not None:  # the support's voxels and the loose ones over its columns
-            free = np.flatnonzero(loose & (node_instance < 0))
+        if free is not None:  # the support's voxels and the loose ones over its columns
             own = np.union1d(own, free[_in_columns(ijk[free], ijk[own])])
         up = own[points[own, 2] > surfaces[sid] + cfg.rise_voxels * voxel_size]
         if not len(up):

@@ -341,7 +341,7 @@ def execute(program: Program, view: SceneView, relations: "str | RelationBackend
                               if t.op == "GET_INSTANCE" and steps[t.inputs[0]].op == "FILTER")
     outs: list[Output] = []
     trace: list[TraceStep] = []
-    for i, step in enumerate(program.steps):
+    for i, step in enumerate(steps):
         ctx.input_types = tuple(types[j] for j in step.inputs)
         ctx.input_outputs = tuple(outs[j] for j in step.inputs)
         before = ctx.presumptions
