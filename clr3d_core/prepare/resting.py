@@ -46,6 +46,16 @@ top that the loose voxels join into one, a book read twice). Also refusing a lab
 footprint the piece is too small for (the segmentation's noise rule) gained nothing there
 (one question fewer on ``dec_multi``).
 
+Objects on the *inner* shelves of furniture (books in a cabinet's open niche, read as
+"cabinet": 8 of the 24 wrong ``count_inside`` answers of the decision sets are 0 for a cabinet,
+a tv stand or a coffee table) were tried the same way and not shipped (eighteenth session): a
+level holding half the cells of the container's fullest level is a board, and between two
+boards the voxels more than two cells inside the boards' outline, two levels tall and two
+cells deep, make pieces, tested like the rise over a top. It found the books of a cabinet's
+niche, and also strips of its panels and several pieces per bookshelf: ``t_sr`` 526 -> 520 of
+615, ``dec_single`` 541 -> 549 of 691 (one cell inside the outline: 521 and 547), so it is
+not a gain on every set.
+
 Conventions: world frame, metres, z up; voxel centres on one lattice of spacing ``voxel_size``.
 """
 
