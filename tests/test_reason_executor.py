@@ -221,3 +221,35 @@ def test_definite_likeliest_takes_the_most_concept_like_of_several_matches(view)
                               "GET_INSTANCE(FILTER[table]()))))")
     assert (execute(plain, liked, definite="likeliest").trace[3].value
             == execute(plain, liked, definite="largest").trace[3].value)
+
+
+def test_a_superlative_about_the_x_does_not_answer_another_x():
+    import dataclasses
+
+    from reason_scenes import _o
+
+    # a stray piece of the tv found as a second, smaller "tv" instance against its right end
+    gt = three_rooms()
+    piece = _o(20, "tv", 0, (2.2, 4.5, 0.5), (2.4, 4.6, 0.8))
+    perceived = GroundTruthView(dataclasses.replace(gt, objects=gt.objects + (piece,)))
+    p = Program.from_text(f"QUERY[category](RELATION_MOST[close]({THE('tv')}))")
+    plain = execute(p, GroundTruthView(gt))
+    res = execute(p, perceived, definite="largest")
+    assert res.trace[1].value == 2  # "the tv" is the large one
+    assert res.answer == plain.answer == "plant"  # not the piece, though it touches the tv
+    # about another object, the tv instances are candidates like any other
+    far_end = Program.from_text(f"QUERY[category](RELATION_MOST[close]({THE('plant')}))")
+    assert execute(far_end, perceived, definite="largest").answer == "tv"
+
+
+def test_a_description_within_a_room_leaves_the_other_rooms_alike_free():
+    import dataclasses
+
+    from reason_scenes import _o
+
+    # a cup in the far corner of the bedroom: the farthest object from the cup in the kitchen
+    gt = three_rooms()
+    corner = _o(20, "cup", 2, (0.1, 8.7, 0.0), (0.2, 8.8, 0.1))
+    view = GroundTruthView(dataclasses.replace(gt, objects=gt.objects + (corner,)))
+    res = execute(Program.from_text(f"QUERY[category](RELATION_MOST[far]({KITCHEN_CUP}))"), view)
+    assert res.answer == "cup" and res.trace[-2].value == 20

@@ -23,6 +23,16 @@ small object found by geometry alone and labelled on weak evidence (a cup on a n
 is its clock) does not become "the cup" over a cup its voxels call one. Other sets (the matches
 of a relation) fall back to the largest. No match is an error in all three modes.
 
+**Superlatives about a definite object.** "What is the closest object to the clock?" never
+answers another match of "the clock" (GET_INSTANCE(FILTER[clock]()), over the whole scene): the
+description says there is one clock, so on a perceived scene a second instance labelled clock is
+a piece of it or a misreading. The rule holds whenever another candidate is left; on a
+ground-truth scene graph such a description has one match and nothing changes (the executor on
+ground truth still gives every stored answer of the five benchmark datasets' 3,753 questions).
+On the decision datasets it turned 2 wrong
+answers right and none wrong (t_sr 526 -> 526 of 615, dec_single 541 -> 543 of 691, dec_multi
+604 -> 604 of 825; the nineteenth session).
+
 **Presupposition** (``presume=True``, for perceived scenes). A definite description presupposes
 that its object exists: "the cup" in "what is left of the cup?" asserts there is a cup. When a
 perceived scene has none (its voxels were grounded to another label, or merged into a
@@ -40,7 +50,12 @@ one object labelled "lamp" or "monitor"), unless nothing else is left; a descrip
 means an object when it is the only one of its concept (with two books, "the book" may still be
 a misread cup). On the decision datasets this turned 4 wrong comparison answers right and none
 wrong (t_sr 526 -> 526 of 615, dec_single 540 -> 541 of 691, dec_multi 601 -> 604 of 825);
-leaving out every object of another named concept instead lost 11 and gained 4.
+leaving out every object of another named concept instead lost 11 and gained 4. Two
+refinements were measured there (nineteenth session) and not kept: weighting the likeness of a
+candidate whose footprint is outside the size prior's usual range for the concept by 0.1 (a cup
+read as a bowl keeps a cup's footprint) gave t_sr 526, dec_single 540, dec_multi 602 (3 fewer;
+dropping such candidates outright: 525, 540, 598), and never presuming one object to be two
+missing concepts gave 525, 541, 604 (1 fewer).
 The presumed object answers QUERY[category] with the concept the question gave it, and its trace
 step says what was presumed. Sets that are counted or tested for existence are never presumed:
 "is there a cup?" still answers no. Without ``likeness`` (ground-truth scene graphs) nothing is
@@ -141,8 +156,10 @@ class ExecutionContext:
         self._match_cache: dict[tuple[int, str], bool] = {}
         self.input_types: tuple[str, ...] = ()
         self.input_outputs: tuple[Output, ...] = ()
-        # the concepts of the program's definite descriptions GET_INSTANCE(FILTER[c]), normalised
+        # the concepts of the program's definite descriptions GET_INSTANCE(FILTER[c]), normalised,
+        # and of those that pick from the whole scene (FILTER[c]() without an input set)
         self.definites: frozenset[str] = frozenset()
+        self.scene_definites: frozenset[str] = frozenset()
 
     def error(self, message: str) -> ExecutionError:
         return ExecutionError(message)
@@ -264,9 +281,16 @@ class ExecutionContext:
 
     def most(self, relation: str, pool: tuple[int, ...], anchors: tuple[int, ...],
              superlative: bool = False) -> int:
-        """The member of ``pool`` with the largest measure (anchors are never candidates)."""
+        """The member of ``pool`` with the largest measure (anchors are never candidates). For
+        a superlative, neither is another match of an anchor's definite description over the
+        whole scene (``scene_definites``: "the closest object to the clock" is not a second
+        instance labelled clock, since "the clock" says there is one; "the cup in the kitchen"
+        says nothing of the cups elsewhere), while any other is left."""
         anchor_inst = tuple(self._inst[a] for a in anchors)
         cands = [i for i in pool if i not in anchors]
+        if superlative:
+            named = [w for w in self.scene_definites if any(self.matches(a, w) for a in anchors)]
+            cands = [i for i in cands if not any(self.matches(i, w) for w in named)] or cands
         if superlative and relation in ("left", "right"):
             front = []
             for i in cands:
@@ -337,8 +361,11 @@ def execute(program: Program, view: SceneView, relations: "str | RelationBackend
     ctx = ExecutionContext(view, get_relation_backend(relations), require_margin, definite,
                            presume)
     steps = program.steps
-    ctx.definites = frozenset(normalize_concept(steps[t.inputs[0]].args[0]) for t in steps
-                              if t.op == "GET_INSTANCE" and steps[t.inputs[0]].op == "FILTER")
+    described = [steps[t.inputs[0]] for t in steps
+                 if t.op == "GET_INSTANCE" and steps[t.inputs[0]].op == "FILTER"]
+    ctx.definites = frozenset(normalize_concept(f.args[0]) for f in described)
+    ctx.scene_definites = frozenset(normalize_concept(f.args[0]) for f in described
+                                    if not f.inputs)
     outs: list[Output] = []
     trace: list[TraceStep] = []
     for i, step in enumerate(steps):
