@@ -111,6 +111,13 @@ def test_loose_voxels_join_the_supports_own_rise():
     assert [len(n) for _, n in pieces] == [len(CUP)]
 
 
+def test_a_piece_takes_no_loose_voxels_high_above_it_in_its_columns():
+    high = CUP + np.array([0.0, 0.0, 0.8])  # loose voxels of a wall 0.8 m over the cup
+    points, _, pieces = _pieces((0, TABLE), (0, CUP), (-1, high), loose=_no_instance)
+    assert len(pieces) == 1  # the high voxels do not stand on the table: no piece either
+    assert np.allclose(np.sort(points[pieces[0][1]], axis=0), np.sort(CUP, axis=0))
+
+
 def test_loose_voxels_beside_the_support_are_not_a_piece():
     beside = CUP + np.array([1.6, 0.0, 0.0])  # as high as the cup, off the table's columns
     _, _, pieces = _pieces((0, TABLE), (-1, beside), loose=_no_instance)

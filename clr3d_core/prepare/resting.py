@@ -16,8 +16,10 @@ The rule, for each instance whose category has a top surface
   of another instance lies within ``clearance_voxels`` voxels of it (a piece beside a tv that
   stands on its stand is that tv's label bleeding into the stand, not another object), and its
   footprint is no more than ``max_elongation`` times as long as it is wide (a strip along a
-  wardrobe's top edge is its cornice); the support's voxels under it, down to the first level
-  above the surface, go with it (the object's foot, which the rise left out);
+  wardrobe's top edge is its cornice) and it starts at the first level above the rise (it
+  stands on the support: a cluster higher up in the support's columns floats over it); the
+  support's voxels under it, from the first level above the surface up to the rise, go with it
+  (the object's foot, which the rise left out);
 * its label is the category, among those that stand on furniture
   (:func:`~clr3d_core.datagen.catalog.categories_for` ``"surface"``: cup, book, vase, lamp, ...)
   and are usually at least as tall as the piece (the size prior's largest usual height),
@@ -45,6 +47,17 @@ session, the shipped ``lseg`` weights of the fifteenth): 523 -> 526 of 615, 536 
 top that the loose voxels join into one, a book read twice). Also refusing a label whose
 footprint the piece is too small for (the segmentation's noise rule) gained nothing there
 (one question fewer on ``dec_multi``).
+
+Until the nineteenth session the foot took every voxel of the support, loose ones included,
+above the surface in the piece's columns, however high: on a desk by a wall, the loose voxels
+of the wall 1.7-2.3 m up, labelled "lamp", joined the laptop 0.6 m below them, and the two made
+one "lamp" (``t_sr`` test room 05107). With the foot ending at the rise and floating clusters
+no pieces, the decision datasets answer as many questions (``t_sr`` 526 -> 527, ``dec_single``
+543 -> 542, ``dec_multi`` 604 -> 604; 3 right only with the change, 3 only without); shipped
+as the rule this docstring states. The test splits, measured once after: ``t_sr`` 118 -> 120 of
+133 (that laptop), ``t_mr`` 147 -> 147 of 157, ``t_house`` 77 -> 75 of 92: in house-05301 the
+clock on a wardrobe's top starts more than a voxel over the rise and now floats, so "what is
+on top of the wardrobe?" finds nothing (why it starts that high was not looked into).
 
 Objects on the *inner* shelves of furniture (books in a cabinet's open niche, read as
 "cabinet": 8 of the 24 wrong ``count_inside`` answers of the decision sets are 0 for a cabinet,
@@ -163,7 +176,10 @@ def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
                     continue
             if _elongation(points[nodes], voxel_size) > cfg.max_elongation:
                 continue
-            nodes = _down_to_surface(nodes, own, ijk, points, surfaces[sid], voxel_size)
+            if points[nodes, 2].min() > surfaces[sid] + (cfg.rise_voxels + 1.0) * voxel_size:
+                continue  # it floats over the support instead of standing on it
+            nodes = _down_to_surface(nodes, own, ijk, points, surfaces[sid], voxel_size,
+                                     cfg.rise_voxels)
             nodes = nodes[~taken[nodes]]  # a foot under two stacked pieces goes to the first
             taken[nodes] = True
             out.append((int(sid), nodes))
@@ -177,11 +193,16 @@ def _in_columns(ijk: np.ndarray, of: np.ndarray) -> np.ndarray:
 
 
 def _down_to_surface(nodes: np.ndarray, own: np.ndarray, ijk: np.ndarray, points: np.ndarray,
-                     surface: float, voxel_size: float) -> np.ndarray:
+                     surface: float, voxel_size: float, rise_voxels: float) -> np.ndarray:
     """``nodes`` and the support's nodes ``own`` (with the loose ones over its columns) under
-    them, in their xy columns, down to the first level above ``surface``: the object's foot,
-    which the rise left out."""
-    low = own[(points[own, 2] > surface + 0.5 * voxel_size) & _in_columns(ijk[own], ijk[nodes])]
+    them, in their xy columns, from the first level above ``surface`` up to the rise
+    (``rise_voxels`` voxels above it): the object's foot, which the rise left out. What lies
+    above the rise in those columns is not the foot: it joins the piece only when linked to it;
+    as a separate cluster it is another piece or none (loose voxels of the wall 0.6 m above a
+    desk's laptop are not part of the laptop)."""
+    z = points[own, 2]
+    foot = (z > surface + 0.5 * voxel_size) & (z <= surface + rise_voxels * voxel_size)
+    low = own[foot & _in_columns(ijk[own], ijk[nodes])]
     return np.union1d(nodes, low)
 
 

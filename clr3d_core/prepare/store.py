@@ -32,10 +32,11 @@ from .structures import LabelledMesh, PreparedScene
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 10  # 3: instance boxes from prepare.boxes (contact-trimmed top); 4: likeness;
+FORMAT_VERSION = 11  # 3: instance boxes from prepare.boxes (contact-trimmed top); 4: likeness;
 # 5: the surface height of instances with a top surface; 6: objects resting on a support (lseg);
 # 7: the surface height of flat categories (a rug); 8: their box ends at that surface;
-# 9: thin categories' boxes one cell deep; 10: only where that depth is horizontal
+# 9: thin categories' boxes one cell deep; 10: only where that depth is horizontal; 11: a
+# resting piece's foot ends at the rise (resting._down_to_surface)
 FEATURES = ("lseg", "semantic")
 _ARRAYS = ("points", "labels", "node_instance", "mesh_vertices", "mesh_faces", "mesh_colors",
            "mesh_concept", "mesh_instance", "mesh_room")
