@@ -29,9 +29,8 @@ description says there is one clock, so on a perceived scene a second instance l
 a piece of it or a misreading. The rule holds whenever another candidate is left; on a
 ground-truth scene graph such a description has one match and nothing changes (the executor on
 ground truth still gives every stored answer of the five benchmark datasets' 3,753 questions).
-On the decision datasets it turned 2 wrong
-answers right and none wrong (t_sr 526 -> 526 of 615, dec_single 541 -> 543 of 691, dec_multi
-604 -> 604 of 825; the nineteenth session).
+On the decision datasets it turned 2 wrong answers right and none wrong (t_sr 526 -> 526 of
+615, dec_single 541 -> 543 of 691, dec_multi 604 -> 604 of 825; the nineteenth session).
 
 **Presupposition** (``presume=True``, for perceived scenes). A definite description presupposes
 that its object exists: "the cup" in "what is left of the cup?" asserts there is a cup. When a
