@@ -1,10 +1,11 @@
 """The executor on a hand-built three-room scene graph: answers worked out by hand."""
 
+import dataclasses
 import json
 
 import pytest
 
-from reason_scenes import three_rooms
+from reason_scenes import _o, three_rooms
 
 from clr3d_core.reason import (AmbiguousError, ExecutionError, GroundTruthView, Instance,
                                Program, Room, SceneView, execute)
@@ -224,10 +225,6 @@ def test_definite_likeliest_takes_the_most_concept_like_of_several_matches(view)
 
 
 def test_a_superlative_about_the_x_does_not_answer_another_x():
-    import dataclasses
-
-    from reason_scenes import _o
-
     # a stray piece of the tv found as a second, smaller "tv" instance against its right end
     gt = three_rooms()
     piece = _o(20, "tv", 0, (2.2, 4.5, 0.5), (2.4, 4.6, 0.8))
@@ -243,10 +240,6 @@ def test_a_superlative_about_the_x_does_not_answer_another_x():
 
 
 def test_a_description_within_a_room_leaves_the_other_rooms_alike_free():
-    import dataclasses
-
-    from reason_scenes import _o
-
     # a cup in the far corner of the bedroom: the farthest object from the cup in the kitchen
     gt = three_rooms()
     corner = _o(20, "cup", 2, (0.1, 8.7, 0.0), (0.2, 8.8, 0.1))

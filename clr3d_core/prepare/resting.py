@@ -161,7 +161,8 @@ def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
         own = np.flatnonzero(node_instance == sid)
         if free is not None:  # the support's voxels and the loose ones over its columns
             own = np.union1d(own, free[_in_columns(ijk[free], ijk[own])])
-        up = own[points[own, 2] > surfaces[sid] + cfg.rise_voxels * voxel_size]
+        rise = surfaces[sid] + cfg.rise_voxels * voxel_size  # height, metres
+        up = own[points[own, 2] > rise]
         if not len(up):
             continue
         piece = linked_clusters(ijk[up], 0)  # 26-connected
@@ -176,10 +177,9 @@ def resting_pieces(points: np.ndarray, node_instance: np.ndarray, voxel_size: fl
                     continue
             if _elongation(points[nodes], voxel_size) > cfg.max_elongation:
                 continue
-            if points[nodes, 2].min() > surfaces[sid] + (cfg.rise_voxels + 1.0) * voxel_size:
+            if points[nodes, 2].min() > rise + voxel_size:
                 continue  # it floats over the support instead of standing on it
-            nodes = _down_to_surface(nodes, own, ijk, points, surfaces[sid], voxel_size,
-                                     cfg.rise_voxels)
+            nodes = _down_to_surface(nodes, own, ijk, points, surfaces[sid], voxel_size, rise)
             nodes = nodes[~taken[nodes]]  # a foot under two stacked pieces goes to the first
             taken[nodes] = True
             out.append((int(sid), nodes))
@@ -193,15 +193,15 @@ def _in_columns(ijk: np.ndarray, of: np.ndarray) -> np.ndarray:
 
 
 def _down_to_surface(nodes: np.ndarray, own: np.ndarray, ijk: np.ndarray, points: np.ndarray,
-                     surface: float, voxel_size: float, rise_voxels: float) -> np.ndarray:
+                     surface: float, voxel_size: float, rise: float) -> np.ndarray:
     """``nodes`` and the support's nodes ``own`` (with the loose ones over its columns) under
-    them, in their xy columns, from the first level above ``surface`` up to the rise
-    (``rise_voxels`` voxels above it): the object's foot, which the rise left out. What lies
+    them, in their xy columns, from the first level above ``surface`` up to ``rise`` (the
+    height, metres, pieces begin above): the object's foot, which the rise left out. What lies
     above the rise in those columns is not the foot: it joins the piece only when linked to it;
     as a separate cluster it is another piece or none (loose voxels of the wall 0.6 m above a
     desk's laptop are not part of the laptop)."""
     z = points[own, 2]
-    foot = (z > surface + 0.5 * voxel_size) & (z <= surface + rise_voxels * voxel_size)
+    foot = (z > surface + 0.5 * voxel_size) & (z <= rise)
     low = own[foot & _in_columns(ijk[own], ijk[nodes])]
     return np.union1d(nodes, low)
 
