@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from clr3d_core.datagen.catalog import categories_for
 from clr3d_core.errors import InputError
 from clr3d_core.grounding.context_head import (ContextHead, ContextHeadConfig, VoxelContext,
                                                default_head_key, head_key, load_context_head,
@@ -49,17 +50,43 @@ def test_only_a_confident_small_label_the_head_would_change_is_kept():
     assert not SmallObjectGuard(()).keep(pooled, refined, VOCAB, _embed).any()
 
 
+def test_a_voxel_keeps_its_own_confident_small_label_only_under_a_voxel_guard():
+    fused = np.stack([
+        _mix([0.0, 1.0, 0.0]),         # a clear cup voxel that its superpoint calls table
+        0.03 * _mix([0.0, 1.0, 0.0]),  # its pixels disagree: a short mean, a flat softmax
+        _mix([1.0, 0.0, 0.0]),         # a table voxel
+        np.zeros(D, np.float32),       # no pixel reached it
+    ])
+    refined = np.stack([_text()[0]] * 4)
+    assert not SmallObjectGuard(("cup",)).keep_voxels(fused, refined, VOCAB, _embed).any()
+    guard = SmallObjectGuard(("cup",), voxel_labels=("cup",), voxel_min_probability=0.5)
+    np.testing.assert_array_equal(guard.keep_voxels(fused, refined, VOCAB, _embed),
+                                  [True, False, False, False])
+    loose = SmallObjectGuard(("cup",), voxel_labels=("cup",), voxel_min_probability=0.0)
+    np.testing.assert_array_equal(loose.keep_voxels(fused, refined, VOCAB, _embed),
+                                  [True, True, False, False])
+
+
 def test_guard_labels_come_from_the_prior_side_and_round_trip_through_metadata():
-    side = {"cup": 0.16, "laptop": 0.4, "table": 1.28}
-    guard = guard_from_prior(("table", "cup", "laptop", "floor"), side, side_m=0.4)
-    assert set(guard.labels) == {"cup", "laptop"}
+    side = {"cup": 0.16, "laptop": 0.4, "plant": 0.36, "table": 1.28}
+    guard = guard_from_prior(("table", "cup", "laptop", "plant", "floor"), side, side_m=0.4)
+    assert set(guard.labels) == {"cup", "laptop", "plant"}
+    assert set(guard.voxel_labels) == {"cup", "laptop"}  # a plant also stands on the floor
     assert SmallObjectGuard.from_meta(guard.to_meta()) == SmallObjectGuard(
-        ("cup", "laptop"), guard.min_probability, guard.temperature)
+        ("cup", "laptop", "plant"), guard.min_probability, guard.temperature,
+        ("cup", "laptop"), guard.voxel_min_probability)
+    superpoints_only = SmallObjectGuard(("cup",))
+    assert "voxel_labels" not in superpoints_only.to_meta()
+    assert SmallObjectGuard.from_meta(superpoints_only.to_meta()) == superpoints_only
     assert SmallObjectGuard.from_meta(None) is None
     with pytest.raises(InputError, match="labels"):
         SmallObjectGuard.from_meta({"min_probability": 0.3})
     with pytest.raises(InputError, match="min_probability"):
         SmallObjectGuard(("cup",), min_probability=1.5)
+    with pytest.raises(InputError, match="voxel_min_probability"):
+        SmallObjectGuard(("cup",), voxel_min_probability=-0.1)
+    with pytest.raises(InputError, match="voxel_labels"):
+        SmallObjectGuard.from_meta({"labels": ["cup"], "voxel_labels": "cup"})
 
 
 def _table_head(guard: SmallObjectGuard | None) -> ContextHead:
@@ -92,6 +119,22 @@ def test_refinement_keeps_the_cup_only_under_a_guard():
     np.testing.assert_allclose(guarded[:2], np.stack([_text()[1]] * 2), atol=1e-6)
 
 
+def test_refinement_keeps_a_cup_voxel_pooled_into_its_table_only_under_a_voxel_guard():
+    ctx = _context()
+    ctx = VoxelContext(ctx.points, ctx.ijk, np.array([1, 1, 1, 1]), 2, ctx.normals,
+                       ctx.colours, ctx.pooled)  # the cup's voxels pooled with the table
+    fused = np.stack([0.8 * _mix([0.0, 1.0, 0.0]), _mix([0.0, 1.0, 0.0]),
+                      _text()[0], _text()[0]])
+    head = _table_head(SmallObjectGuard(("cup",)))
+    plain = refine_voxel_features(head, ctx, _embed, fused)
+    assert ((plain @ _text().T).argmax(1) == 0).all()  # no voxel guard: all table
+    head = _table_head(SmallObjectGuard(("cup",), voxel_labels=("cup",)))
+    assert ((refine_voxel_features(head, ctx, _embed) @ _text().T).argmax(1) == 0).all()
+    guarded = refine_voxel_features(head, ctx, _embed, fused)
+    np.testing.assert_array_equal((guarded @ _text().T).argmax(1), [1, 1, 0, 0])
+    np.testing.assert_allclose(np.linalg.norm(guarded, axis=1), 1.0, atol=1e-6)
+
+
 def test_the_guard_is_part_of_the_cache_key(tmp_path):
     _table_head(None).save(tmp_path / "plain.pt")
     _table_head(SmallObjectGuard(("cup",))).save(tmp_path / "guarded.pt")
@@ -104,7 +147,12 @@ def test_the_guard_is_part_of_the_cache_key(tmp_path):
     meta = json.loads((tmp_path / "guarded.json").read_text())
     meta["guard"]["min_probability"] = 0.5
     (tmp_path / "guarded.json").write_text(json.dumps(meta))
-    assert head_key(load_context_head(tmp_path / "guarded.pt")) != kg
+    k5 = head_key(load_context_head(tmp_path / "guarded.pt"))
+    assert k5 != kg
+    meta["guard"]["voxel_labels"] = ["cup"]  # and the same guard of voxels too
+    (tmp_path / "guarded.json").write_text(json.dumps(meta))
+    kv = head_key(load_context_head(tmp_path / "guarded.pt"))
+    assert kv["head_guard"]["voxel_labels"] == ["cup"] and kv != k5
     meta["guard"] = {"labels": "cup"}
     (tmp_path / "guarded.json").write_text(json.dumps(meta))
     with pytest.raises(InputError, match=r"guarded\.json.*'labels' list"):
@@ -131,3 +179,5 @@ def test_shipped_head_guards_the_small_categories_of_the_shipped_prior():
     assert all(side[w] <= 0.4 for w in head.guard.labels)
     assert {"cup", "book", "clock"} <= set(head.guard.labels)
     assert not {"table", "wall", "floor"} & set(head.guard.labels)
+    assert {"cup", "book"} <= set(head.guard.voxel_labels) <= set(head.guard.labels)
+    assert not set(head.guard.voxel_labels) & set(categories_for("floor"))

@@ -396,18 +396,31 @@ def default_head_key(features: str = "lseg") -> dict:
 
 
 def refine_voxel_features(head: ContextHead, ctx: VoxelContext,
-                          embed: Callable[[Sequence[str]], np.ndarray]) -> np.ndarray:
+                          embed: Callable[[Sequence[str]], np.ndarray],
+                          fused: np.ndarray | None = None) -> np.ndarray:
     """(M, D) float32 per-voxel features: every voxel takes its superpoint's refined unit
     feature (:meth:`ContextHead.refine` of :func:`superpoint_inputs`), or its pooled one where
     the head's guard keeps it (:class:`~clr3d_core.grounding.head_guard.SmallObjectGuard`;
-    ``embed``: words -> (K, D) unit text embeddings of the pixel features' text space)."""
+    ``embed``: words -> (K, D) unit text embeddings of the pixel features' text space), or,
+    given the (M, D) per-voxel ``fused`` features, its own fused direction where the guard
+    keeps the voxel (:meth:`~clr3d_core.grounding.head_guard.SmallObjectGuard.keep_voxels`)."""
     inputs = superpoint_inputs(ctx)
     out = head.refine(inputs)
     guard = head.guard
-    if guard is not None:
-        kept = guard.keep(inputs.features, out, head.vocabulary, embed)
-        out[kept] = inputs.features[kept]
-        if kept.any():
-            log.info("the head's guard kept the pooled small-object label of %d of %d "
-                     "superpoints", int(kept.sum()), len(kept))
-    return out[ctx.segment]
+    if guard is None:
+        return out[ctx.segment]
+    kept = guard.keep(inputs.features, out, head.vocabulary, embed)
+    out[kept] = inputs.features[kept]
+    if kept.any():
+        log.info("the head's guard kept the pooled small-object label of %d of %d "
+                 "superpoints", int(kept.sum()), len(kept))
+    out = out[ctx.segment]
+    if fused is not None:
+        fused = np.asarray(fused, np.float32)
+        own = guard.keep_voxels(fused, out, head.vocabulary, embed)
+        norms = np.linalg.norm(fused[own], axis=1, keepdims=True)
+        out[own] = fused[own] / np.maximum(norms, 1e-12)
+        if own.any():
+            log.info("the head's guard kept the fused small-object label of %d of %d voxels",
+                     int(own.sum()), len(own))
+    return out

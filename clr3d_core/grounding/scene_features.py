@@ -136,7 +136,7 @@ def scene_features(scene, extractor, extractor_name: str, stride: int, preset_na
     if ctx_head is not None:
         check(cancel)
         feats = refine_voxel_features(ctx_head, voxel_context(field.cpu(), grid, sp),
-                                      extractor.text_embeddings)
+                                      extractor.text_embeddings, grid.features)
         notes.append(f"refined the pooled features with the context head {ctx_head.path}")
     else:
         feats = pool_features(grid.features, sp, grid.weight)
