@@ -30,7 +30,12 @@ Figures (JSON keys):
   The truth lattice is ``round(x / voxel)``, not the field's own (whose origin is off it by up
   to half a voxel): voxelising the mesh on the field's lattice, each node taking the label of
   the surface inside its cell, was measured and scores lower (``semantic``, ``t_sr`` test,
-  ``fast``: 0.889 -> 0.881, boundary share 12.5 -> 13.9 %).
+  ``fast``: 0.889 -> 0.881, boundary share 12.5 -> 13.9 %). Scoring the other way round, each
+  ground-truth voxel taking the label of the nearest fused voxel (within 1.5 voxels, else none),
+  is no closer to the 0.95 target either: 0.764 over every ground-truth voxel (unseen ones
+  count as misses: wall 0.44), 0.889 over the seen ones (twentieth session, same split). Nor is
+  the field's fit: the ``fast`` preset's own 500 steps instead of ``--iterations 200`` give the
+  same 0.889 (boundary share 12.8 %).
 * ``synonym_top1``: for each (label, synonym) pair of :data:`clr3d_core.features.synonyms.SYNONYMS`
   whose label a scene holds, the synonym is grounded as a typed concept (FILTER(synonym), the
   label itself stays in the vocabulary) and the pair counts as right when the most common

@@ -50,6 +50,14 @@ semantic instance counts (``clr3d bench segment --features semantic``) single ro
 rooms 87.6 -> 96.1, multi-room 91.6 -> 93.5, house 91.2 -> 92.3, and row "CLR3D" (lseg) 71.9 ->
 67.3, 42.6 -> 43.9 and 44.0 -> 44.0 (211 instead of 216 of 399 questions).
 
+Weighting each pixel further was measured and not kept (twentieth session; a scratch copy of
+the fusion, ``lseg`` features of the shipped encoder, ``clr3d bench ground`` on the eleven
+training rooms of the ``t_sr`` benchmark dataset, ``--iterations 200``, with pooling and the
+context head): 3D mIoU 0.703 with the rendering weights alone, 0.698 with each pixel's weight
+times its top softmax probability over the default vocabulary (T = 0.07; a confident pixel
+counts more), 0.696 times 1 / depth (a near view, which shows a small object over more
+pixels, counts more). The voxels already take the mean of many views.
+
 Features are stored only on occupied nodes (``field.occupancy``) that some ray reached: a
 :class:`FeatureGrid` holds their flat-table rows (grid conventions of
 :mod:`clr3d_core.field.grid`) and an ``(M, D)`` table.

@@ -57,7 +57,11 @@ no pieces, the decision datasets answer as many questions (``t_sr`` 526 -> 527, 
 as the rule this docstring states. The test splits, measured once after: ``t_sr`` 118 -> 120 of
 133 (that laptop), ``t_mr`` 147 -> 147 of 157, ``t_house`` 77 -> 75 of 92: in house-05301 the
 clock on a wardrobe's top starts more than a voxel over the rise and now floats, so "what is
-on top of the wardrobe?" finds nothing (why it starts that high was not looked into).
+on top of the wardrobe?" finds nothing. The field holds only the clock's top face there (it is
+seen in 0.4 % of the capture): 12 voxels at 2.30-2.34 m with no voxel at all, of any label,
+from 2.0 to 2.26 m in their columns (neither the clock's body nor the wardrobe's top under it
+was seen), so the piece does float in the geometry; the old rule's "clock" there came from the
+label alone (twentieth session).
 
 Objects on the *inner* shelves of furniture (books in a cabinet's open niche, read as
 "cabinet": 8 of the 24 wrong ``count_inside`` answers of the decision sets are 0 for a cabinet,
