@@ -35,7 +35,8 @@ def save_model_files(net, path: str | Path, meta: dict[str, Any], overwrite: boo
         if p.exists() and not overwrite:
             raise OutputExistsError("already exists (use --force to replace it)", p)
     buf = io.BytesIO()
-    torch.save({k: v.detach().cpu() for k, v in net.state_dict().items()}, buf)
+    # contiguous: a channels-last module's weights are saved in the standard layout
+    torch.save({k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}, buf)
     storage.write_bytes(path, buf.getvalue())
     storage.write_text(meta_path, json.dumps(meta, indent=1) + "\n")
     return path, meta_path

@@ -52,6 +52,23 @@ def test_forward_shapes_and_unit_norm():
         enc.embed(img[..., :2])
 
 
+def test_channels_last_module_matches_the_standard_layout():
+    import copy
+
+    import torch
+
+    enc = PixelEncoder(TINY)
+    convs = [m for m in enc.module.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert convs and all(c.weight.is_contiguous(memory_format=torch.channels_last)
+                         for c in convs if c.kernel_size != (1, 1))
+    nchw = copy.deepcopy(enc.module).to(memory_format=torch.contiguous_format)
+    assert all(m.weight.is_contiguous() for m in nchw.modules()
+               if isinstance(m, torch.nn.Conv2d))
+    x = torch.rand(2, 3, 40, 36)
+    with torch.no_grad():
+        torch.testing.assert_close(enc.module(x), nchw(x), atol=1e-5, rtol=0)
+
+
 def test_lseg_loss_prefers_the_right_text():
     import torch
 
@@ -132,7 +149,7 @@ def test_two_step_training_and_weights_round_trip(tiny_dataset, tmp_path):
     with pytest.raises(OutputExistsError):
         result.encoder.save(path)
     state = torch.load(path, weights_only=True)
-    assert all(isinstance(v, torch.Tensor) for v in state.values())
+    assert all(isinstance(v, torch.Tensor) and v.is_contiguous() for v in state.values())
     meta = json.loads(path.with_suffix(".json").read_text())
     assert meta["config"]["widths"] == list(TINY.widths)
     assert meta["config"]["blocks"] == [0, 1, 1, 2, 1]

@@ -174,7 +174,7 @@ def _build_module(cfg: PixelEncoderConfig):
         def decode(self, rgb):
             """(B, 3, H, W) -> (B, decoder_width, ceil(H/4), ceil(W/4)) features before the
             head."""
-            x = (rgb - self.mean) / self.std
+            x = ((rgb - self.mean) / self.std).contiguous(memory_format=torch.channels_last)
             feats = []
             for stage in self.stages:
                 x = stage(x)
@@ -202,7 +202,17 @@ def _build_module(cfg: PixelEncoderConfig):
             sq = (y * gram_y).sum(1) + 2.0 * torch.einsum("bchw,c->bhw", y, w.T @ b) + b @ b
             return dots / (sq.clamp_min(1e-24).sqrt()[:, None] * temperature)
 
-    return Net()
+    # Channels-last (NHWC) weights and activations: oneDNN's convolutions run faster on them
+    # than on NCHW. Measured in one process, the two layouts interleaved, one thread, a
+    # one-thread benchmark on the other core (twenty-first session): embedding a 256 px frame
+    # 28 -> 19 ms and 37 -> 25 ms; a training step of 6 crops 91 -> 76 ms at 112 px and
+    # 287 -> 236 ms at 180 px. A whole training run gains less than that, or the host's speed
+    # hides it: two threads gave 11.4 steps/s at 112 px and 5.6 at 180 px (the eighth and
+    # fifteenth sessions' NCHW runs: 13.1 with two threads, 5.9 with one; see
+    # assets/models/README.md). Outputs match NCHW's to float rounding (the shipped weights:
+    # at most 2e-7 per embedding component); saved state dicts are contiguous
+    # (:func:`~clr3d_core.model_files.save_model_files`).
+    return Net().to(memory_format=torch.channels_last)
 
 
 class PixelEncoder:
