@@ -35,7 +35,15 @@ Figures (JSON keys):
   is no closer to the 0.95 target either: 0.764 over every ground-truth voxel (unseen ones
   count as misses: wall 0.44), 0.889 over the seen ones (twentieth session, same split). Nor is
   the field's fit: the ``fast`` preset's own 500 steps instead of ``--iterations 200`` give the
-  same 0.889 (boundary share 12.8 %).
+  same 0.889 (boundary share 12.8 %). What the ``semantic`` voxels could reach here was
+  bounded (twenty-first session, scratch ``/tmp/s21/nearsurf.py``, ``t_sr`` train, eleven
+  rooms, ``fast``, ``--iterations 200``): labelling every fused voxel with the label of the
+  nearest back-projected pixel of any frame (depth and masks, every 2nd pixel) instead of the
+  argmax of its fused feature gives 0.894 -> 0.911; with the truth taken from the nearest point
+  of the ground-truth mesh itself (sampled every 5 mm) rather than of its 4 cm voxels, 0.906 ->
+  0.944. So at 4 cm no labelling of these voxels from what the frames saw reaches 0.95; the
+  ``quality`` preset's 2.5 cm voxels give 0.925 (``fast`` 0.889) on the six held-out rooms of
+  the lseg encoder's data (boundary share 9.7 -> 5.5 %).
 * ``synonym_top1``: for each (label, synonym) pair of :data:`clr3d_core.features.synonyms.SYNONYMS`
   whose label a scene holds, the synonym is grounded as a typed concept (FILTER(synonym), the
   label itself stays in the vocabulary) and the pair counts as right when the most common

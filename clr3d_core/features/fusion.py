@@ -56,7 +56,10 @@ training rooms of the ``t_sr`` benchmark dataset, ``--iterations 200``, with poo
 context head): 3D mIoU 0.703 with the rendering weights alone, 0.698 with each pixel's weight
 times its top softmax probability over the default vocabulary (T = 0.07; a confident pixel
 counts more), 0.696 times 1 / depth (a near view, which shows a small object over more
-pixels, counts more). The voxels already take the mean of many views.
+pixels, counts more). The voxels already take the mean of many views. Nor does weighting each
+(pixel, node) pair by how near the pixel's surface point lies to the node's centre
+(``exp(-d^2 / 2 s^2)``, twenty-first session; same rooms): semantic 0.894 -> 0.899 / 0.898 /
+0.896 at s = 0.35 / 0.5 / 0.7 voxels, lseg 0.708 -> 0.708 / 0.706 at 0.35 / 0.5.
 
 Features are stored only on occupied nodes (``field.occupancy``) that some ray reached: a
 :class:`FeatureGrid` holds their flat-table rows (grid conventions of
