@@ -52,7 +52,7 @@ def test_forward_shapes_and_unit_norm():
         enc.embed(img[..., :2])
 
 
-def test_channels_last_module_matches_the_standard_layout():
+def test_channels_last_module_matches_a_copy_with_standard_layout_weights():
     import copy
 
     import torch

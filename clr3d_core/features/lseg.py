@@ -207,7 +207,7 @@ def _build_module(cfg: PixelEncoderConfig):
     # one-thread benchmark on the other core (twenty-first session): embedding a 256 px frame
     # 28 -> 19 ms and 37 -> 25 ms; a training step of 6 crops 91 -> 76 ms at 112 px and
     # 287 -> 236 ms at 180 px. A whole training run gains less than that, or the host's speed
-    # hides it: two threads gave 11.4 steps/s at 112 px and 5.6 at 180 px (the eighth and
+    # hides it: two threads gave 11.4 steps/s at 112 px and 5.9 at 180 px (the eighth and
     # fifteenth sessions' NCHW runs: 13.1 with two threads, 5.9 with one; see
     # assets/models/README.md). Outputs match NCHW's to float rounding (the shipped weights:
     # at most 2e-7 per embedding component); saved state dicts are contiguous
