@@ -34,9 +34,17 @@ CASES = [
     (f"COUNT_RELATION[close](FILTER[chair](), {THE('table')})", "3", (10, 11, 12, 13), None),
     (f"COUNT_RELATION[far](FILTER[chair](), {THE('table')})", "1", (10, 18), None),
     (f"QUERY[category](GET_INSTANCE(RELATION[on_top_of]({THE('bed')})))", "pillow", (19,), None),
+    # a counted or tested relation shows its anchor too, as COUNT_RELATION does
+    (f"COUNT(RELATION[on_top_of]({THE('bed')}))", "1", (16, 19), None),
+    (f"COUNT_RELATION[on_top_of](FILTER[pillow](), {THE('bed')})", "1", (16, 19), None),
+    (f"COUNT(RELATION[on_top_of]({THE('tv')}))", "0", (2,), None),
+    (f"EXIST(RELATION[on_top_of]({THE('tv')}))", "no", (2,), None),
     ("QUERY[room_type](GET_INSTANCE(FILTER[refrigerator]()))", "kitchen", (15,), (1,)),
     (f"EXIST_RELATION[left](FILTER[plant](), {THE('tv')}, {THE('sofa')})", "yes", None, None),
-    (f"EXIST_RELATION[left](FILTER[lamp](), {THE('tv')}, {THE('sofa')})", "no", None, None),
+    # a "no" shows the candidates it tested with the anchors: both lamps, the tv and the sofa
+    (f"EXIST_RELATION[left](FILTER[lamp](), {THE('tv')}, {THE('sofa')})", "no", (1, 2, 5, 17),
+     None),
+    (f"EXIST_RELATION[on_top_of](FILTER[cup](), {THE('bed')})", "no", (4, 14, 16), None),
     (f"EXIST_RELATION[right](FILTER[lamp](), {THE('tv')}, {THE('sofa')})", "yes", None, None),
     (f"EXIST_RELATION[between](FILTER[coffee table](), {THE('sofa')}, {THE('tv')})", "yes",
      (1, 2, 3), None),

@@ -4,6 +4,15 @@
 :mod:`clr3d_core.reason.operators` on a :class:`~clr3d_core.reason.sceneview.SceneView`, using a
 relation back-end chosen by name (:mod:`clr3d_core.reason.relations`).
 
+**Highlight.** The instances (and rooms) the answer is about, from the last step back: a
+queried or chosen object (QUERY, a superlative, a comparative's winner); a counted or tested
+set (COUNT, EXIST); for a relation (RELATION, FILTER_RELATION, COUNT_RELATION, EXIST_RELATION)
+its matches together with its anchors, so that "how many objects are on top of the dresser? 0"
+shows the dresser, whichever of COUNT(RELATION) or COUNT_RELATION the parser wrote; and for an
+EXIST_RELATION that finds no match, the candidates it tested with the anchors ("is the picture
+above the table? no" shows the picture and the table). Comparisons of two numbers or sizes
+highlight what both sides are about.
+
 **Ambiguity control.** With ``require_margin=m`` (metres) and a metric back-end (geometric),
 every relation decision, comparative and superlative must be clear by at least ``m``: a relation
 score within ``m`` of its threshold, or a winner whose measure beats the runner-up by less than

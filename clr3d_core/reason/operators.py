@@ -129,12 +129,19 @@ def _query(ctx, inputs, args):
     return Output(room.type, (inst.id,), (room.id,))
 
 
+def _about(ctx, ids: tuple[int, ...]) -> tuple[int, ...]:
+    """What the set ``ids`` (the value of the step's input) is about, to highlight: the input's
+    own objects when it has them (a relation's matches with its anchors), else ``ids``."""
+    source = ctx.input_outputs[0] if ctx.input_outputs else None
+    return source.objects if source is not None and source.objects is not None else ids
+
+
 def _count(ctx, inputs, args):
-    return Output(len(inputs[0]), inputs[0])
+    return Output(len(inputs[0]), _about(ctx, inputs[0]))
 
 
 def _exist(ctx, inputs, args):
-    return Output(len(inputs[0]) > 0, inputs[0])
+    return Output(len(inputs[0]) > 0, _about(ctx, inputs[0]))
 
 
 def _room_instances(ctx, inputs, args):
@@ -162,7 +169,7 @@ def _exist_room(ctx, inputs, args):
 def _related_output(ctx, relation: str, pool: tuple[int, ...], anchors: tuple[int, ...],
                     concept: str | None = None):
     hits = ctx.related(relation, pool, anchors)
-    return Output(hits, presumed=None if hits else
+    return Output(hits, hits + tuple(anchors), presumed=None if hits else
                   (lambda: ctx.nearest_related(relation, pool, anchors, concept)))
 
 
@@ -178,7 +185,7 @@ def _filter_relation(ctx, inputs, args):
 
 def _exist_relation(ctx, inputs, args):
     hits = ctx.related(args[0], inputs[0], inputs[1:])
-    return Output(bool(hits), hits + tuple(inputs[1:]))
+    return Output(bool(hits), (hits or inputs[0]) + tuple(inputs[1:]))
 
 
 def _count_relation(ctx, inputs, args):
