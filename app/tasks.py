@@ -170,26 +170,17 @@ def _plain_name(p, layer: str, ident: int) -> str:
 
 def best_frame(prepared: Prepared, scene, ids, per_instance: int = 200) -> int | None:
     """Index of the scene frame that sees most of the instances ``ids`` (up to
-    ``per_instance`` of each one's voxel points, else its box centre), or None."""
-    import numpy as np
+    ``per_instance`` of each one's voxel points, else its box centre; each instance alike), or
+    None."""
+    from clr3d_core.render import Camera, best_view, instance_targets
 
-    from clr3d_core.render import Camera, best_view
-
-    p = prepared.prepared
-    points, owners = [], []
-    for ident in ids:
-        inst = p.instance(int(ident))
-        pts = np.asarray(inst.points if inst.points is not None and len(inst.points)
-                         else inst.center[None], np.float64).reshape(-1, 3)
-        step = max(len(pts) // per_instance, 1)
-        points.append(pts[::step])
-        owners.append(np.full(len(pts[::step]), inst.id, np.int64))
+    points, owners = instance_targets([prepared.prepared.instance(int(i)) for i in ids],
+                                      per_instance)
     posed = [k for k, f in enumerate(scene.frames) if f.c2w is not None]
-    if not points or not posed:
+    if not len(points) or not posed:
         return None
     cameras = [Camera.from_frame(scene.frames[k]) for k in posed]
-    best = best_view(prepared.renderer, cameras, np.concatenate(points), np.concatenate(owners))
-    return posed[best]
+    return posed[best_view(prepared.renderer, cameras, points, owners)]
 
 
 def known_concepts(prepared) -> list[str]:

@@ -5,7 +5,8 @@
    segment instances and rooms, extract the labelled mesh);
 3. answer ``per_family`` questions of each family from the scene's ``questions.json`` (different
    templates first) and render each answer highlighted from the scene frame that sees the
-   answer's objects best;
+   answer's objects best (each object alike; an answer about no object, from the overviews'
+   frame);
 4. render overviews (colour, concepts, instances, rooms) from the frame that sees most
    instances;
 5. export the segmented meshes (one GLB with a node per instance, and its manifest);
@@ -110,7 +111,7 @@ def run_demo(out: str | Path, cfg: DemoConfig | None = None, force: bool = False
     from .datagen.questions import read_questions
     from .export import ExportConfig, export_prepared
     from .prepare import PreparedView, ask_view, prepare_scene
-    from .render import Camera, MeshRenderer, best_view, picture_with_legend
+    from .render import Camera, MeshRenderer, best_view, instance_targets, picture_with_legend
     from .scene import load_scene
     from .scene.folder import QUESTIONS_JSON
     from .storage import write_png, write_text
@@ -144,18 +145,18 @@ def run_demo(out: str | Path, cfg: DemoConfig | None = None, force: bool = False
     report(progress, 2, 5, "answering questions")
     renderer = MeshRenderer.from_prepared(prepared)
     cameras = [Camera.from_frame(f).resized(*RENDER_SIZE) for f in scene.frames]
+    centres = (np.array([i.center for i in prepared.instances]) if prepared.instances
+               else np.zeros((0, 3)))
+    # the frame that sees the most instances: the overviews', and an answer's with nothing lit
+    overview = best_view(renderer, cameras, centres, np.array([i.id for i in prepared.instances]))
     view = PreparedView(prepared)
     pictures = out / "pictures"
     asked, items, images = [], [], []
     for k, q in enumerate(_pick_questions(read_questions(scene.root / QUESTIONS_JSON),
                                           cfg.per_family)):
         a = ask_view(view, q.question)
-        targets = [prepared.instance(i) for i in a.highlight]
-        pts = (np.concatenate([i.points for i in targets if i.points is not None])
-               if targets else np.zeros((0, 3)))
-        inst = (np.concatenate([np.full(len(i.points), i.id) for i in targets
-                                if i.points is not None]) if targets else None)
-        cam_index = best_view(renderer, cameras, pts, inst) if len(pts) else 0
+        pts, inst = instance_targets([prepared.instance(i) for i in a.highlight])
+        cam_index = best_view(renderer, cameras, pts, inst) if len(pts) else overview
         rendering = renderer.render(cameras[cam_index], "highlight", highlight=a.highlight)
         right = a.answer == q.answer
         image = picture_with_legend(rendering, f"{q.question}  A: {a.answer}")
@@ -174,14 +175,9 @@ def run_demo(out: str | Path, cfg: DemoConfig | None = None, force: bool = False
     t = lap("questions", t)
 
     report(progress, 3, 5, "rendering overviews")
-    centres = (np.array([i.center for i in prepared.instances]) if prepared.instances
-               else np.zeros((0, 3)))
-    overview_cam = cameras[best_view(renderer, cameras, centres,
-                                     np.array([i.id for i in prepared.instances]))
-                           if len(centres) else 0]
     overview_items = []
     for mode in OVERVIEW_MODES:
-        image = picture_with_legend(renderer.render(overview_cam, mode), f"{mode} layer")
+        image = picture_with_legend(renderer.render(cameras[overview], mode), f"{mode} layer")
         name = f"overview_{mode}.png"
         write_png(pictures / name, image)
         images.append(image)

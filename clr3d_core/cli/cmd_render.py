@@ -116,7 +116,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
 
     from ..errors import InputError, OutputExistsError
     from ..prepare import ask, prepare_scene
-    from ..render import MeshRenderer, picture_with_legend
+    from ..render import MeshRenderer, instance_targets, picture_with_legend
     from ..render.heat import concept_heat
     from ..scene import load_scene
     from ..storage import write_png
@@ -148,9 +148,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
         mode = mode or "highlight"
         title = f"{args.question} -> {answer.answer}"
         known = {i.id: i for i in prepared.instances}
-        ids = [i for i in highlight if i in known]
-        targets = np.array([known[i].center for i in ids]).reshape(-1, 3)
-        target_instances = np.array(ids, np.int64)
+        targets, target_instances = instance_targets([known[i] for i in highlight if i in known])
     elif args.concept is not None:
         with ProgressBar("features") as bar:
             heat = concept_heat(scene, prepared, args.concept, iterations=args.iterations,
