@@ -21,7 +21,12 @@ of the main datasets.
 Speed (one CPU thread): the logits come from :meth:`Net.logits` (the 384-d head folded into the
 K text embeddings, ~25 % of a step saved) and ``loss_stride`` 2 scores every second label pixel
 (the full-resolution upsampling and softmax were a third of a step). Decoded frames are held in
-memory for the whole run; a batch of 8 crops takes ~10 ms to cut.
+memory for the whole run; a batch of 8 crops takes ~10 ms to cut. Where the rest goes, at
+180 px crops with two threads (``torch.profiler``, 15 steps of 6 crops, twenty-second session):
+convolution backward 33 %, forward 15 %, batch norm 8 %, bilinear upsampling 6 %, AdamW 7 %;
+cutting the batch is ~8 % of a 112 px step. Flushing denormals (``torch.set_flush_denormal``)
+changes nothing, for fresh or for fully trained weights (1 thread, 112 px, interleaved: 132 /
+128 ms and 128 / 130 ms a step off / on): the slow-downs seen during runs are the host's.
 """
 
 from __future__ import annotations
