@@ -78,9 +78,10 @@ session, the prepared ``lseg`` scenes of the ``t_sr`` and ``dec_single`` decisio
 instance of a small category matched to the ground-truth box holding most of its voxels): the
 four cups read as bowls span 0.04-0.16 m on a side and 0.08 m high, the six bowls read as
 bowls 0.12-0.28 m on a side and 0.04-0.08 m high (a 16 x 16 cm cup against a 12 x 12 cm bowl),
-so a width or height-to-width rule would relabel bowls with the cups. Nor does "nothing under it" tell a false small piece from a true one there: of the
-small pieces of all three decision sets with support under fewer than a fifth of their columns,
-28 were the object their label says and 29 were not.
+so a width or height-to-width rule would relabel bowls with the cups. Nor does "nothing under
+it" tell a false small piece from a true one there: of the small pieces of all three decision
+sets with support under fewer than a fifth of their columns, 28 were the object their label
+says and 29 were not.
 
 Conventions: world frame, metres, z up; voxel centres on one lattice of spacing ``voxel_size``.
 """

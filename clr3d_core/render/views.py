@@ -21,6 +21,9 @@ from ..errors import InputError
 from .camera import Camera
 from .renderer import MeshRenderer
 
+TOLERANCE_M = 0.05
+"""A point counts as reached when the first surface hit is at most this much nearer (metres)."""
+
 
 def instance_targets(instances: Sequence, per_instance: int = 200
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -77,7 +80,7 @@ def _seen(renderer: MeshRenderer, cameras: Sequence[Camera], pts: np.ndarray, in
 
 
 def visible_counts(renderer: MeshRenderer, cameras: Sequence[Camera], points: np.ndarray,
-                   instances: np.ndarray | None = None, tolerance_m: float = 0.05,
+                   instances: np.ndarray | None = None, tolerance_m: float = TOLERANCE_M,
                    hidden=()) -> np.ndarray:
     """How many of ``points`` each camera sees (see the module docstring).
 
@@ -104,6 +107,6 @@ def best_view(renderer: MeshRenderer, cameras: Sequence[Camera], points: np.ndar
         return 0
     _, which, size = np.unique(inst, return_inverse=True, return_counts=True)
     weight = np.where(inst >= 0, 1.0 / size[which.reshape(-1)], 1.0)
-    ci, pi = _seen(renderer, cameras, pts, inst, 0.05, ())
+    ci, pi = _seen(renderer, cameras, pts, inst, TOLERANCE_M, ())
     score = np.bincount(ci, weights=weight[pi], minlength=len(cameras))
     return int(np.argmax(score)) if score.max(initial=0.0) > 0 else 0
