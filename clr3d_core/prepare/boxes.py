@@ -37,6 +37,18 @@ comparisons; used for the contact relations only, 9 right and 1 wrong.
 The defaults (2 cells, 3 voxels) were chosen on two generated rooms outside the evaluation
 splits (true and recovered poses); see the module's tests for the cases it must keep.
 
+**Strips under a hung object's label: measured, not kept** (twenty-second session). A picture's
+or a mirror's fused label can run down a wall corner or a door frame beside it, one voxel wide,
+so that its box reaches the floor: on the ``lseg`` decision scenes (``t_sr``, ``dec_single``,
+``dec_multi``, train and val), 5 of the pictures, mirrors and clocks matched to the ground
+truth have a box face more than 0.5 m out of the true box (a clock 1.68 m, a picture 1.1 m).
+Reading the box of the categories that only hang on a wall (picture, mirror) from the slices
+holding at least a fifth of the voxels of the fullest slice, along z and then along the wall,
+changed one answer of 2,131, for the worse (``t_sr`` 528 -> 527, ``dec_single`` 552 -> 552,
+``dec_multi`` 605 -> 605: "the leftmost object" became a picture); with books and clocks too it
+lost three and gained one (a clock standing on a nightstand no longer stood on it). Questions
+seldom turn on a picture's lower edge.
+
 Conventions: world frame, metres, z up; voxel centres on a lattice of spacing ``voxel_size``.
 """
 
