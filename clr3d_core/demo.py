@@ -111,7 +111,8 @@ def run_demo(out: str | Path, cfg: DemoConfig | None = None, force: bool = False
     from .datagen.questions import read_questions
     from .export import ExportConfig, export_prepared
     from .prepare import PreparedView, ask_view, prepare_scene
-    from .render import Camera, MeshRenderer, best_view, instance_targets, picture_with_legend
+    from .render import (Camera, MeshRenderer, best_view, instance_targets, overview_view,
+                         picture_with_legend)
     from .scene import load_scene
     from .scene.folder import QUESTIONS_JSON
     from .storage import write_png, write_text
@@ -145,10 +146,8 @@ def run_demo(out: str | Path, cfg: DemoConfig | None = None, force: bool = False
     report(progress, 2, 5, "answering questions")
     renderer = MeshRenderer.from_prepared(prepared)
     cameras = [Camera.from_frame(f).resized(*RENDER_SIZE) for f in scene.frames]
-    centres = (np.array([i.center for i in prepared.instances]) if prepared.instances
-               else np.zeros((0, 3)))
     # the frame that sees the most instances: the overviews', and an answer's with nothing lit
-    overview = best_view(renderer, cameras, centres, np.array([i.id for i in prepared.instances]))
+    overview = overview_view(renderer, cameras, prepared.instances)
     view = PreparedView(prepared)
     pictures = out / "pictures"
     asked, items, images = [], [], []

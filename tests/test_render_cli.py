@@ -56,6 +56,28 @@ def test_modes_views_and_orbits(scene, tmp_path, capsys):
     assert not (tmp_path / "c.png").exists()
 
 
+def test_a_picture_about_nothing_in_particular_shows_the_most_instances(scene, tmp_path,
+                                                                        capsys):
+    from clr3d_core.prepare import load_prepared
+    from clr3d_core.render import Camera, MeshRenderer, visible_counts
+    from clr3d_core.scene import load_scene
+
+    prepared = load_prepared(scene, "semantic")
+    cameras = [Camera.from_frame(f) for f in load_scene(scene).frames]
+    centres = np.array([i.center for i in prepared.instances])
+    seen = visible_counts(MeshRenderer.from_prepared(prepared), cameras, centres,
+                          np.array([i.id for i in prepared.instances]))
+    assert seen[0] < seen.max()  # frame 0 is not the best picture of this scene
+    rc, r, err = _run(capsys, scene, "--out", tmp_path / "plain.png")
+    assert rc == 0, err
+    assert r["mode"] == "colour" and seen[r["view"]] == seen.max()
+    # an answer that highlights nothing is shown the same way
+    rc, r, err = _run(capsys, scene, "--question", "Is there a bathtub?", "--out",
+                      tmp_path / "none.png")
+    assert rc == 0, err
+    assert r["answer"] == "no" and r["highlight"] == [] and seen[r["view"]] == seen.max()
+
+
 def test_an_existing_picture_is_kept_without_force(scene, tmp_path, capsys):
     out = tmp_path / "kept.png"
     out.write_bytes(b"not a png")

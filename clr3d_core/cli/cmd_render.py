@@ -6,7 +6,7 @@ The scene is prepared first (:func:`clr3d_core.prepare.prepare_scene`; reused fr
 and answer as the title; ``--concept`` draws the concept's per-vertex probability in ``heatmap``
 mode. The camera is scene frame ``--view N``, an ``--orbit AZ,EL`` around the mesh (seen from
 outside: surfaces labelled "ceiling" are left out), or by default the frame that sees most of
-the highlighted instances (or hot vertices), frame 0 when there is nothing to look for.
+the highlighted instances (or hot vertices), else the frame that sees the most instances.
 """
 
 from __future__ import annotations
@@ -35,7 +35,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--view", type=int, default=None, metavar="N",
                        help="render from scene frame N's camera (default: the frame that sees "
-                            "most of what is highlighted, else frame 0)")
+                            "most of what is highlighted, else the one that sees the most "
+                            "instances)")
     where.add_argument("--orbit", default=None, metavar="AZ,EL",
                        help="render from an orbit around the scene: azimuth and elevation in "
                             "degrees, e.g. 30,45")
@@ -79,7 +80,7 @@ def _camera(args, scene, prepared, renderer, size, orbit, targets, target_instan
     import numpy as np
 
     from ..errors import InputError
-    from ..render import Camera, best_view
+    from ..render import Camera, best_view, overview_view
 
     if orbit is not None:
         az, el = orbit
@@ -100,7 +101,8 @@ def _camera(args, scene, prepared, renderer, size, orbit, targets, target_instan
         position = args.view
     else:
         cams = [Camera.from_frame(scene.frames[i]) for i in posed]
-        best = best_view(renderer, cams, targets, target_instances) if len(targets) else 0
+        best = (best_view(renderer, cams, targets, target_instances) if len(targets)
+                else overview_view(renderer, cams, prepared.instances))
         position = posed[best]
     cam = Camera.from_frame(scene.frames[position])
     if size is not None:

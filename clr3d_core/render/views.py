@@ -110,3 +110,11 @@ def best_view(renderer: MeshRenderer, cameras: Sequence[Camera], points: np.ndar
     ci, pi = _seen(renderer, cameras, pts, inst, TOLERANCE_M, ())
     score = np.bincount(ci, weights=weight[pi], minlength=len(cameras))
     return int(np.argmax(score)) if score.max(initial=0.0) > 0 else 0
+
+
+def overview_view(renderer: MeshRenderer, cameras: Sequence[Camera], instances: Sequence) -> int:
+    """Index of the camera that sees the most of ``instances``
+    (:class:`~clr3d_core.reason.sceneview.Instance`, by their box centres; each alike): the
+    picture of the scene when nothing in particular is to be looked at. 0 when there is none."""
+    centres = np.array([i.center for i in instances], np.float64).reshape(-1, 3)
+    return best_view(renderer, cameras, centres, np.array([i.id for i in instances], np.int64))
