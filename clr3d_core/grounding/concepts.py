@@ -14,6 +14,16 @@ seen in training is thus grounded through its text embedding alone.
 
 FILTER(concept) returns the voxels where the concept has the highest probability and that
 probability is at least ``threshold``.
+
+The labels are the plain argmax of ``f . t_k``; a per-label additive bias was measured and not
+kept (twenty-second session, ``lseg`` features with the context head, ``fast``, 3D mIoU as
+``clr3d bench ground`` scores it). Biases fitted by coordinate ascent on the eleven ``t_sr``
+training rooms raise their 3D mIoU 0.708 -> 0.729 and lower the held-out rooms' (``t_sr`` test
+0.669 -> 0.627, the six test rooms of the encoder's data 0.700 -> 0.663; at a quarter of the
+fitted size 0.664 and 0.700): they learn those rooms, not the classifier. One shift of the five
+structure classes against the rest moves the training rooms by at most 0.002 over -1 to +1
+(best +0.5: 0.708 -> 0.708, ``t_sr`` test 0.669 -> 0.669, the six rooms 0.700 -> 0.706), so
+there is no calibration to choose there.
 """
 
 from __future__ import annotations
