@@ -67,7 +67,7 @@ def _seen(renderer: MeshRenderer, cameras: Sequence[Camera], pts: np.ndarray, in
         cam_index.append(np.full(len(idx), c))
         candidate.append(idx)
     o, d = np.concatenate(origins), np.concatenate(directions)
-    ci, pi = np.concatenate(cam_index).astype(np.int64), np.concatenate(candidate)
+    ci, pi = np.concatenate(cam_index), np.concatenate(candidate)
     if len(o) == 0:
         return ci, pi
     t, vertex = renderer.cast(o, d, hidden)  # t in units of |d|: 1.0 is the point itself
