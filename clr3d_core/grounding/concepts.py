@@ -8,7 +8,10 @@ is ``softmax_k(f . t_k / T)`` at the concept, over the concept and its competito
 labels whose text is nearly the same as the concept's (cosine >= ``same_concept_similarity``)
 are the same concept and do not compete with it; so is, for a word outside the vocabulary, the
 label whose text is the most similar to it (:func:`nearest_label`: a typed "couch" names the
-label "sofa", "dining table" names "table") when that similarity reaches ``name_similarity``;
+label "sofa", "dining table" names "table") when that similarity reaches ``name_similarity``
+and no word of :data:`~clr3d_core.grounding.foreign.FOREIGN_WORDS` (common nouns for things
+outside the vocabulary: "elephant", "car") is as similar to it (``open_set``; "purple
+elephant" names nothing, where by similarity alone it named "chair");
 the concept's logit is then the higher of its own text's and the named label's. A word never
 seen in training is thus grounded through its text embedding alone.
 
@@ -64,6 +67,9 @@ class GroundingConfig:
     name_similarity: float = field(default=NAME_SIMILARITY, metadata={
         "help": "a concept outside the vocabulary names its most similar label (which then "
                 "does not compete with it) when their text cosine is at least this"})
+    open_set: bool = field(default=True, metadata={
+        "help": "a concept outside the vocabulary names no label when a word for something "
+                "outside it (FOREIGN_WORDS) is at least as similar to it as that label"})
 
     def __post_init__(self) -> None:
         if not self.temperature > 0:
@@ -75,14 +81,23 @@ class GroundingConfig:
 
 
 def nearest_label(word_embedding: np.ndarray, label_embeddings: np.ndarray,
-                  min_similarity: float = NAME_SIMILARITY) -> int:
+                  min_similarity: float = NAME_SIMILARITY,
+                  foreign: np.ndarray | None = None) -> int:
     """Index of the label (rows of ``label_embeddings`` (K, D), unit) whose text is the most
-    similar to ``word_embedding`` (D,), or -1 when no cosine reaches ``min_similarity``."""
+    similar to ``word_embedding`` (D,), or -1 when no cosine reaches ``min_similarity`` or,
+    with ``foreign`` (F, D) unit embeddings of words for things outside the vocabulary
+    (:func:`~clr3d_core.grounding.foreign.foreign_embeddings`), when one of them is at least
+    as similar to the word as that label."""
     if len(label_embeddings) == 0:
         return -1
-    sims = np.asarray(label_embeddings, np.float32) @ np.asarray(word_embedding, np.float32)
+    word = np.asarray(word_embedding, np.float32)
+    sims = np.asarray(label_embeddings, np.float32) @ word
     best = int(np.argmax(sims))
-    return best if sims[best] >= min_similarity else -1
+    if sims[best] < min_similarity:
+        return -1
+    if foreign is not None and len(foreign) and float(np.max(foreign @ word)) >= sims[best]:
+        return -1
+    return best
 
 
 @dataclass(frozen=True)
@@ -144,6 +159,7 @@ class Grounder:
         # Voxels that share one feature (pooled over a superpoint) are scored once: ``_rep``
         # (R, D) holds the distinct rows, ``_inverse`` (M,) maps voxels to them (None: R = M).
         self._rep, self._inverse = distinct_rows(feats)
+        self._foreign_text: np.ndarray | None = None
         rep = self._rep
         logits = rep @ self.text.T / np.float32(self.cfg.temperature)
         self.logits = logits if self._inverse is None else logits[self._inverse]
@@ -172,10 +188,21 @@ class Grounder:
         same |= np.array([v == word for v in self.vocabulary])
         named = -1
         if word not in self.vocabulary:
-            named = nearest_label(t, self.text, self.cfg.name_similarity)
+            named = nearest_label(t, self.text, self.cfg.name_similarity, self._foreign())
             if named >= 0:
                 same[named] = True
         return word, t, same, named
+
+    def _foreign(self) -> np.ndarray | None:
+        """(F, D) embeddings of the foreign words by ``embed`` (None without ``open_set``),
+        encoded on first use."""
+        if not self.cfg.open_set:
+            return None
+        if self._foreign_text is None:
+            from .foreign import foreign_embeddings
+
+            self._foreign_text = foreign_embeddings(self.embed)
+        return self._foreign_text
 
     def _own_logits(self, feats: np.ndarray, t: np.ndarray, named: int) -> np.ndarray:
         """(n,) logit of the concept: its own text's, or the named label's when higher (a

@@ -7,8 +7,11 @@ matches the instance when it *names* that label: the word is the label itself, o
 outside the vocabulary, such as a synonym never seen in training
 ("couch", "fridge") — the label whose text embedding (MiniLM) is the most similar to the word's,
 provided the similarity is at least ``min_similarity``. A word inside the vocabulary names only
-itself, so "chair" never matches an armchair. Room types are matched the same way against the
-room types of the generator.
+itself, so "chair" never matches an armchair. A word for something outside the vocabulary
+names nothing even so when a word of :data:`~clr3d_core.grounding.foreign.FOREIGN_WORDS` is at
+least as similar to it as the label (``open_set``): "how many dogs are there?" is 0, not the
+number of plants ("dog" is 0.435 from "plant"). Room types are matched against the room types
+of the generator by similarity alone.
 
 :meth:`PreparedView.likeness` is how much an instance looks like the label a word names (its
 mean probability of that label, :mod:`clr3d_core.prepare.likeness`): what the executor resolves
@@ -31,11 +34,13 @@ class PreparedView:
     """A :class:`~clr3d_core.reason.sceneview.SceneView` over a :class:`PreparedScene`.
 
     embed : words -> (n, D) unit text embeddings; the MiniLM encoder when None.
+    min_similarity : the cosine a word must reach to name a label (``NAME_SIMILARITY``).
+    open_set : whether a word nearer a foreign word than every label names nothing.
     """
 
     def __init__(self, prepared: PreparedScene,
                  embed: Callable[[Sequence[str]], np.ndarray] | None = None,
-                 min_similarity: float | None = None) -> None:
+                 min_similarity: float | None = None, open_set: bool = True) -> None:
         from ..datagen.catalog import ROOM_TYPES
         from ..grounding.concepts import NAME_SIMILARITY, default_vocabulary
 
@@ -44,6 +49,8 @@ class PreparedView:
         self.prepared = prepared
         self.min_similarity = NAME_SIMILARITY if min_similarity is None else float(min_similarity)
         self._embed = embed
+        self._open_set = open_set
+        self._foreign: np.ndarray | None = None  # FOREIGN_WORDS' embeddings, on first use
         self._labels = tuple(dict.fromkeys(normalize_concept(w) for w in (
             *prepared.label_names, *default_vocabulary())))
         self._room_types = tuple(dict.fromkeys((*ROOM_TYPES, *(r.type for r in prepared.rooms))))
@@ -60,18 +67,24 @@ class PreparedView:
     def rooms(self) -> Sequence[Room]:
         return self.prepared.rooms or (Room(0, "room"),)
 
-    def _nearest(self, word: str, choices: tuple[str, ...]) -> str | None:
+    def _nearest(self, word: str, choices: tuple[str, ...],
+                 foreign: np.ndarray | None = None) -> str | None:
         from ..grounding.concepts import nearest_label
 
         if word in choices or not choices:
             return word if word in choices else None
         vecs = np.asarray(self._embed([word, *choices]), np.float32)
-        best = nearest_label(vecs[0], vecs[1:], self.min_similarity)
+        best = nearest_label(vecs[0], vecs[1:], self.min_similarity, foreign)
         return choices[best] if best >= 0 else None
 
     def _named_label(self, concept: str) -> str | None:
         """The vocabulary label a concept word names, or None."""
-        return self._nearest(normalize_concept(concept), self._labels)
+        from ..grounding.foreign import foreign_embeddings
+
+        word = normalize_concept(concept)
+        if self._open_set and word not in self._labels and self._foreign is None:
+            self._foreign = foreign_embeddings(self._embed)
+        return self._nearest(word, self._labels, self._foreign if self._open_set else None)
 
     def _named_room_type(self, room_type: str) -> str | None:
         return self._nearest(normalize_concept(room_type), self._room_types)
