@@ -83,6 +83,19 @@ it" tell a false small piece from a true one there: of the small pieces of all t
 sets with support under fewer than a fifth of their columns, 28 were the object their label
 says and 29 were not.
 
+A lower rise or fewer voxels do not find the cups still lost in a counter's or a table's
+instance either (twenty-third session; the 20 ground-truth cups of the ``dec_single``
+decision rooms: 12 have no instance of their own, most of them inside a counter's or a
+table's; per question on cache-free copies, the shipped values 528 / 552 / 605 of 615 / 691 /
+825 on ``t_sr`` / ``dec_single`` / ``dec_multi``): a rise of 1 voxel is the same rule as 1.5
+on the 4 cm lattice (same answers); 0.5 voxels 529 / 548 / 605; 0.5 with at least 9 voxels
+527 / 547 / 606; 1.5 with at least 4 voxels 528 / 550 / 602. Nor do the voxels' own
+probabilities pick the lost objects out of the support: of a support's voxels inside the box
+of an object that stands on it, those whose likeliest surface category has probability above
+0.2 are 230 on the ``t_sr`` rooms against 276 elsewhere in the supports, and over all the
+voxels inside such boxes the likeliest surface category is the object's for 43 %; nor do the superpoints, which hold 18 of 21 such objects of the
+``t_sr`` rooms together with more of their support than of the object.
+
 Conventions: world frame, metres, z up; voxel centres on one lattice of spacing ``voxel_size``.
 """
 
