@@ -67,6 +67,9 @@ def test_paraphrases_parse_exactly_at_least_90_percent():
     ("How many tv stands are there?", "tv stand"),
     ("Is there a lamp standing near the tv stand?", "tv stand"),
     ("What is on top of the tv stand?", "tv stand"),
+    ("How many chests of drawers are there?", "chest of drawers"),
+    ("Is there a chest of drawers?", "chest of drawers"),
+    ("How many bureaus are there?", "bureau"),
 ])
 def test_unseen_multi_word_concepts_are_open_slots(question, concept):
     p = parse(question)
@@ -78,6 +81,14 @@ def test_right_nesting_of_relational_descriptions():
     assert p.same_as(Program.from_text(
         "EXIST_RELATION[on_top_of](FILTER[cup](), GET_INSTANCE(FILTER_RELATION[close]("
         "FILTER[table](), GET_INSTANCE(FILTER[sofa]()))))"))
+
+
+def test_counting_rooms_of_a_type():
+    want = Program.from_text("COUNT_ROOM(FILTER_ROOM[bedroom,type]())")
+    for q in ("How many bedrooms are there?", "How many bedrooms does the house have?",
+              "Count the bedrooms."):
+        assert parse(q).same_as(want), q
+    assert parse("How many beds are there?").steps[-1].op == "COUNT"
 
 
 def test_room_types_versus_inside():
@@ -99,6 +110,17 @@ def test_normalisation():
     ("What is the closest object?", "needs an object"),
     ("Is there no chair?", "negations"),
     ("Is there a chair or a table?", "one kind of object"),
+    ("What colour is the table?", "colour is not something asked about"),
+    ("What shape is the rug?", "shape is not something asked about"),
+    ("What is the table made of?", "'table made of' is not the name of an object"),
+    ("What is the dresser next to?", "'dresser next to' is not the name of an object"),
+    ("What type of room is this?", "'this' does not say which object"),
+    ("How many objects are there?", "say which objects: name a kind"),
+    ("Are there two chairs?", "numbers of objects are asked as"),
+    ("Is there more than one plant?", "numbers of objects are asked as"),
+    ("Are there as many plants as books?", "numbers of objects are asked as"),
+    ("What is to the left of the dresser?", "viewpoint"),
+    ("Which room has the most chairs?", "numbers of objects are asked as"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     with pytest.raises(ParseError) as err:

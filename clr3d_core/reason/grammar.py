@@ -316,8 +316,11 @@ def _count(s: str, c: ParseContext) -> Program | None:
         rest = f"{hm.group('a')} {word} {hm.group('r')}"
     for f in sorted(_COUNT_FILLERS, key=len, reverse=True):
         rest = re.sub(rf"(?:^| ){re.escape(f)}(?= |$)", "", rest)
-    rest = strip_suffixes(rest.strip())
-    return _answer(c, c.b.count(objects(c, parse_np(rest, c.q))))
+    np = parse_np(strip_suffixes(rest.strip()), c.q)
+    rt = _plain_room_type(np)
+    if rt is not None:  # "how many bedrooms are there?" counts rooms
+        return _answer(c, c.b.count_rooms(c.b.rooms(rt, "type")))
+    return _answer(c, c.b.count(objects(c, np)))
 
 
 # 8. existence -------------------------------------------------------------------------------------
@@ -332,9 +335,16 @@ _EXIST_LEAD = re.compile(
     r" (?P<np>.+)$")
 
 
+def _plain_room_type(np: NP) -> str | None:
+    """The room type a bare noun phrase names ("a kitchen", "bedrooms"), else None."""
+    if np.concept and np.size is None and np.room is None and np.relation is None and \
+            np.view is None:
+        return room_type_of(np.concept)
+    return None
+
+
 def _exist_np(np: NP, c: ParseContext) -> Program:
-    rt = room_type_of(np.concept) if np.concept and np.size is None and np.room is None and \
-        np.relation is None and np.view is None else None
+    rt = _plain_room_type(np)
     if rt is not None:
         return _answer(c, c.b.exist_rooms(c.b.rooms(rt, "type")))
     return _answer(c, c.b.exist(objects(c, np)))

@@ -34,12 +34,17 @@ def pluralize(word: str) -> str:
 
 
 def singularize(word: str) -> str:
-    """The singular of a (possibly) plural concept; singular words are returned unchanged."""
+    """The singular of a (possibly) plural concept; singular words are returned unchanged.
+    In "X of Y" only X is a head noun: "chests of drawers" -> "chest of drawers"."""
+    if " of " in word:
+        left, _, right = word.partition(" of ")
+        return f"{singularize(left)} of {right}"
     head, _, last = word.rpartition(" ")
     low = last.lower()
     if low in _IRREGULAR_SINGULAR:
         single = _IRREGULAR_SINGULAR[low]
-    elif low in _UNCHANGED or low.endswith(("ss", "us", "is")) or len(low) <= 2:
+    elif low in _UNCHANGED or (low.endswith(("ss", "us", "is")) and not low.endswith("eaus")) \
+            or len(low) <= 2:
         single = last
     elif low.endswith("ies") and len(low) > 4:
         single = last[:-3] + "y"

@@ -4,8 +4,12 @@
 ("on top of the table", "close to the sofa", "inside the bookshelf"), "between NP and NP", "on
 the left/right" (under a viewpoint), or a room ("in the kitchen", "in the room with the bed").
 Modifiers nest to the right: "the cup on the table close to the sofa" is the cup on (the table
-close to the sofa). Concept words are open vocabulary and kept in the singular. Sentences are in
-:mod:`clr3d_core.reason.grammar`.
+close to the sofa). Concept words are open vocabulary and kept in the singular. A head that is
+no name of a thing is refused with a :class:`ParseError` saying what can be asked, rather than
+kept as an unknown concept that some label would then answer for: a clause ("what colour is
+the table" -> "colour is the table"; "what is the table made of"), an attribute (colour,
+shape, material), a number ("are there two chairs?"), a bare pronoun ("what type of room is
+this?") or left/right without a viewpoint. Sentences are in :mod:`clr3d_core.reason.grammar`.
 """
 
 from __future__ import annotations
@@ -136,6 +140,22 @@ _HEAD_FILLERS = frozenset(("that", "which", "is", "are", "located", "placed", "s
                            "sits", "lie", "lies", "hang", "hangs", "hanging", "stored",
                            "present", "visible"))
 
+# Words that make a head a clause rather than a noun ("what colour is the table" -> head
+# "colour is the table"; "what is the table made of" -> "table made of"), and attributes that
+# the operators do not query.
+_CLAUSE_WORDS = frozenset(("is", "are", "was", "were", "be", "the", "a", "an", "does", "do",
+                           "did", "has", "have", "had"))
+_QUANTITY_WORDS = frozenset(("two", "three", "four", "five", "six", "seven", "eight", "nine",
+                             "ten", "more", "most", "fewer", "fewest", "less", "least",
+                             "many", "much", "as", "than", "several", "multiple"))
+_NEEDS_VIEWPOINT = "left and right need a viewpoint: start with 'Viewing the tv from the sofa, ...'"
+_PRONOUNS = frozenset(("this", "that", "these", "those", "it", "they", "them", "here",
+                      "there"))
+_PREPOSITIONS = frozenset(("of", "to", "from", "with", "by", "on", "in", "at", "for", "near",
+                          "made"))
+_ATTRIBUTE_WORDS = frozenset(("colour", "color", "colours", "colors", "material", "materials",
+                              "shape", "texture", "pattern"))
+
 
 def room_type_of(words: str) -> str | None:
     """The room type a phrase names ("the kitchen", "living room"), or None."""
@@ -222,6 +242,20 @@ def parse_np(text: str, q: str) -> NP:
                             "many rooms have no chairs?'")
     if any(w in ("or", "and", ",", "nor") for w in head):
         raise ParseError(q, "ask about one kind of object at a time")
+    if len(head) == 1 and head[0] in _PRONOUNS:
+        raise ParseError(q, f"{head[0]!r} does not say which object: name it, as in 'What "
+                            f"type of room is the bed in?'")
+    if head and head[0] in _ATTRIBUTE_WORDS:
+        raise ParseError(q, f"an object's {head[0]} is not something asked about here: ask "
+                            f"what objects are, how many there are, where they are or how "
+                            f"they compare")
+    if any(w in _QUANTITY_WORDS or w.isdigit() for w in head):
+        raise ParseError(q, "numbers of objects are asked as 'How many chairs are there?' or "
+                            "'Are there more chairs than tables?'")
+    if any(w in ("left", "right") for w in head):
+        raise ParseError(q, _NEEDS_VIEWPOINT)
+    if any(w in _CLAUSE_WORDS for w in head) or (head and head[-1] in _PREPOSITIONS):
+        raise ParseError(q, f"{' '.join(head)!r} is not the name of an object")
     noun = " ".join(head)
     if noun and noun not in GENERIC_NOUNS:
         if noun in ("room", "rooms"):
@@ -242,6 +276,10 @@ def parse_np(text: str, q: str) -> NP:
             np.view = value
     if np.concept is None and np.size is None and np.room is None and np.relation is None \
             and np.view is None:
+        if noun in GENERIC_NOUNS:
+            raise ParseError(q, "say which objects: name a kind ('How many chairs are "
+                                "there?') or where they are ('How many objects are on top of "
+                                "the table?')")
         raise ParseError(q, f"say which objects ({text.strip()!r} names none)")
     return np
 
@@ -293,8 +331,7 @@ def obj(c: ParseContext, np: NP) -> int:
 
 def _view_anchors(c: ParseContext) -> tuple[int, int]:
     if c.view is None:
-        raise ParseError(c.q, "left and right need a viewpoint: start with 'Viewing the tv "
-                              "from the sofa, ...'")
+        raise ParseError(c.q, _NEEDS_VIEWPOINT)
     view, c.view = c.view, None  # the viewpoint's own objects cannot use left/right
     try:
         return obj(c, view[0]), obj(c, view[1])
