@@ -170,7 +170,9 @@ class AnswerPanel(QWidget):
         self._steps = tuple(answer.trace)
         self._rooms = dict(room_members or {})
         self.answer.setText(str(answer.answer))
-        why = getattr(answer, "error", "")
+        why = "\n".join([getattr(answer, "error", "")] + [
+            f"{w!r} is no concept CLR3D knows, nor another word for one"
+            for w in getattr(answer, "unnamed", ())]).strip()
         self.program.setText(f"{answer.program}    ({answer.ms:.0f} ms)"
                              + (f"\n{why}" if why else ""))
         self.trace.clear()

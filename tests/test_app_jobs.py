@@ -113,6 +113,12 @@ def test_unanswerable_question_says_why(window, qtbot):
     assert answer.error in window.answer_panel.program.text()
 
 
+def test_a_word_for_nothing_known_is_said_so(window, qtbot):
+    answer = wait_answer(qtbot, window, "How many kittens are there?")
+    assert answer.answer == "0" and answer.unnamed == ("kitten",)
+    assert "'kitten' is no concept CLR3D knows" in window.answer_panel.program.text()
+
+
 def test_question_history_and_completion(window, qtbot):
     box = window.question
     wait_answer(qtbot, window, "How many chairs are there?")

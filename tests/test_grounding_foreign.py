@@ -96,9 +96,23 @@ def prepared(tmp_path_factory):
 
 def test_questions_about_foreign_things_find_none(prepared):
     view = PreparedView(prepared, embed=shared_text_encoder().encode)
-    assert ask(prepared, "How many couches are there?", view=view).answer == "1"
-    assert ask(prepared, "How many kittens are there?", view=view).answer == "0"
+    couches = ask(prepared, "How many couches are there?", view=view)
+    assert couches.answer == "1" and couches.unnamed == ()
+    kittens = ask(prepared, "How many kittens are there?", view=view)
+    assert kittens.answer == "0" and kittens.unnamed == ("kitten",)
+    assert kittens.to_dict()["unnamed"] == ["kitten"]
+    on = ask(prepared, "Is the elephant on top of the table?", view=view)
+    assert on.answer == "no" and on.unnamed == ("elephant",)   # the table is known
     assert ask(prepared, "Is there an elephant?", view=view).answer == "no"
     plain = PreparedView(prepared, embed=shared_text_encoder().encode, open_set=False)
     assert ask(prepared, "How many kittens are there?", view=plain).answer == "1"
     assert ask(prepared, "How many elephants are there?", view=plain).answer == "2"
+
+
+def test_ask_command_says_which_words_it_does_not_know(prepared, capsys):
+    from clr3d_core.cli import main as cli
+
+    assert cli.main(["ask", str(prepared.root), "How many kittens are there?",
+                     "--features", "semantic"]) == 0
+    out = capsys.readouterr().out
+    assert "A: 0" in out and "'kitten' is no concept CLR3D knows" in out

@@ -57,6 +57,9 @@ def _describe(r: dict[str, Any]) -> str:
             lines.append(f"   about: {shown}")
         for i, concept in a["presumed"]:
             lines.append(f"   (no {concept} was found: object {i} is the most {concept}-like)")
+        for word in a["unnamed"]:
+            lines.append(f"   ({word!r} is no concept CLR3D knows, nor another word for one: "
+                         f"nothing matches it)")
         lines.append(f"   program: {a['program_text']}  ({a['ms']:.1f} ms)")
     return "\n".join(lines)
 

@@ -35,6 +35,8 @@ class Answer:
     trace : every executed step; ms : parse + execute time, milliseconds.
     presumed : (instance id, concept) for each object taken to be "the <concept>" because no
         instance of that concept was found (presupposition, :mod:`clr3d_core.reason.executor`).
+    unnamed : the program's concept words that name no label the view knows ("kitten": see
+        :class:`~clr3d_core.prepare.view.PreparedView`), which therefore match nothing.
     """
 
     question: str
@@ -46,13 +48,25 @@ class Answer:
     ms: float
     error: str = ""
     presumed: tuple[tuple[int, str], ...] = ()
+    unnamed: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {"question": self.question, "answer": self.answer,
                 "program": self.program.to_dict(), "program_text": self.program.to_text(),
                 "highlight": list(self.highlight), "rooms": list(self.rooms),
                 "trace": [t.to_dict() for t in self.trace], "ms": round(self.ms, 3),
-                "error": self.error, "presumed": [list(p) for p in self.presumed]}
+                "error": self.error, "presumed": [list(p) for p in self.presumed],
+                "unnamed": list(self.unnamed)}
+
+
+def unnamed_concepts(program: Program, view: SceneView) -> tuple[str, ...]:
+    """The concept words of ``program``'s FILTER steps that name no label of ``view``, in
+    order (none for a view that does not name labels, such as ground truth)."""
+    named = getattr(view, "named_label", None)
+    if named is None:
+        return ()
+    words = dict.fromkeys(s.args[0] for s in program.steps if s.op == "FILTER")
+    return tuple(w for w in words if named(w) is None)
 
 
 def ask_view(view: SceneView, question: str, parser: str = "grammar",
@@ -70,13 +84,14 @@ def ask_view(view: SceneView, question: str, parser: str = "grammar",
     questions unknown."""
     start = time.perf_counter()
     program = get_parser(parser)(question)
+    unnamed = unnamed_concepts(program, view)
     try:
         res = execute(program, view, relations, definite=definite, presume=presume)
     except ExecutionError as exc:
         return Answer(question, UNKNOWN, program, (), (), (),
-                      (time.perf_counter() - start) * 1e3, str(exc))
+                      (time.perf_counter() - start) * 1e3, str(exc), unnamed=unnamed)
     return Answer(question, res.answer, program, res.highlight, res.rooms, res.trace,
-                  (time.perf_counter() - start) * 1e3, presumed=res.presumed)
+                  (time.perf_counter() - start) * 1e3, presumed=res.presumed, unnamed=unnamed)
 
 
 def answer_questions(view: SceneView, questions: Sequence[str], parser: str = "grammar",
