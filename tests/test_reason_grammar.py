@@ -121,6 +121,8 @@ def test_normalisation():
     ("Are there as many plants as books?", "numbers of objects are asked as"),
     ("What is to the left of the dresser?", "viewpoint"),
     ("Which room has the most chairs?", "numbers of objects are asked as"),
+    ("Is there a picture on the wall?", "the wall is part of the room"),
+    ("How many windows are there?", "the window is part of the room"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     with pytest.raises(ParseError) as err:

@@ -9,7 +9,9 @@ no name of a thing is refused with a :class:`ParseError` saying what can be aske
 kept as an unknown concept that some label would then answer for: a clause ("what colour is
 the table" -> "colour is the table"; "what is the table made of"), an attribute (colour,
 shape, material), a number ("are there two chairs?"), a bare pronoun ("what type of room is
-this?") or left/right without a viewpoint. Sentences are in :mod:`clr3d_core.reason.grammar`.
+this?"), left/right without a viewpoint, or a part of the room (wall, floor, ceiling, door,
+window: segmentation makes no instance of them, so "is there a picture on the wall?" would
+take the picture for the wall). Sentences are in :mod:`clr3d_core.reason.grammar`.
 """
 
 from __future__ import annotations
@@ -258,9 +260,15 @@ def parse_np(text: str, q: str) -> NP:
         raise ParseError(q, f"{' '.join(head)!r} is not the name of an object")
     noun = " ".join(head)
     if noun and noun not in GENERIC_NOUNS:
+        from ..grounding.concepts import STRUCTURE_LABELS
+
         if noun in ("room", "rooms"):
             raise ParseError(q, "rooms can be counted ('How many rooms have beds?') but not "
                                 "used as objects here")
+        if singularize(noun) in STRUCTURE_LABELS:
+            raise ParseError(q, f"the {singularize(noun)} is part of the room, not an object "
+                                f"questions can be about: ask about the objects ('Is there a "
+                                f"picture?', 'What is on top of the dresser?')")
         np.concept = singularize(noun)
     if mod is not None:
         kind, value = mod
