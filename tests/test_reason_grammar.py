@@ -91,6 +91,28 @@ def test_counting_rooms_of_a_type():
     assert parse("How many beds are there?").steps[-1].op == "COUNT"
 
 
+@pytest.mark.parametrize("question, program", [
+    ("Which chair is closest to the table?",
+     "QUERY[category](RELATION_MOST[close](FILTER[chair](), GET_INSTANCE(FILTER[table]())))"),
+    ("Which is the farthest chair from the dresser?",
+     "QUERY[category](RELATION_MOST[far](FILTER[chair](), GET_INSTANCE(FILTER[dresser]())))"),
+    ("Which plant is the largest?", "QUERY[category](RELATION_MOST[large](FILTER[plant]()))"),
+    ("What is the smallest thing on the table?",
+     "QUERY[category](RELATION_MOST[small](RELATION[on_top_of](GET_INSTANCE("
+     "FILTER[table]()))))"),
+    ("What is the largest plant in the kitchen?",
+     "QUERY[category](RELATION_MOST[large](FILTER[plant](GET_ROOM_INSTANCE("
+     "FILTER_ROOM[kitchen,type]()))))"),
+    ("Viewing the tv from the sofa, which chair is the leftmost?",
+     "QUERY[category](RELATION_MOST[left](FILTER[chair](), GET_INSTANCE(FILTER[tv]()), "
+     "GET_INSTANCE(FILTER[sofa]())))"),
+    ("Which object is farthest from the dresser?",
+     "QUERY[category](RELATION_MOST[far](GET_INSTANCE(FILTER[dresser]())))"),
+])
+def test_superlatives_among_one_kind_or_place(question, program):
+    assert parse(question).same_as(Program.from_text(program)), parse(question)
+
+
 def test_room_types_versus_inside():
     assert parse("How many chairs are in the kitchen?").steps[0].op == "FILTER_ROOM"
     assert parse("How many chairs are in the dining room?").steps[0].args == ("dining room",
@@ -123,6 +145,8 @@ def test_normalisation():
     ("Which room has the most chairs?", "numbers of objects are asked as"),
     ("Is there a picture on the wall?", "the wall is part of the room"),
     ("How many windows are there?", "the window is part of the room"),
+    ("Is the plant taller than the chair?", "sizes are compared as larger"),
+    ("What is the tallest object?", "sizes are compared as larger"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     with pytest.raises(ParseError) as err:

@@ -241,22 +241,29 @@ def _superlative(s: str, c: ParseContext) -> Program | None:
                    rf" ", rest)
     if not sm:
         return None
-    before = rest[:sm.start()].strip()
-    if before not in ("", "the", "the object", "the thing", "the item", "object", "thing",
-                      "item", "the one"):
-        return None
+    before = re.sub(r"^the |(?: is| are)$", "", rest[:sm.start()].strip()).strip()
     rel = _SUP[sm.group("sup")]
     after = rest[sm.end():].strip()
     after = re.sub(rf"^{_GEN}", "", after + " ").strip()
     after = re.sub(r"^(?:of all|in the whole scene|of them all|overall|among all objects)$",
                    "", after)
-    within = None
+    # the kind the superlative picks among: "which chair is closest to the table", "the
+    # farthest chair from the dresser", "the largest plant in the kitchen"
+    kind = None
+    if before not in ("", "the", "object", "thing", "item", "one"):
+        kind = before
+    elif not after.startswith(("the ", "a ", "an ", "this ", "that ")):
+        km = re.match(r"^(?P<kind>[a-z][a-z ]*?)(?P<rest> (?:to|from|away from|of|in) .+|)$",
+                      after)
+        if km and km.group("kind").split()[0] not in ("to", "from", "away", "of", "in"):
+            kind, after = km.group("kind"), km.group("rest").strip()
+    if kind is not None and (kind.split()[0] in ("the", "a", "an") or
+                             not re.fullmatch(r"[a-z][a-z ]*", kind)):
+        return None
+    within = objects(c, parse_np(kind, c.q)) if kind is not None else None
     if rel in ("large", "small"):
-        if after.startswith("in "):
-            np = parse_np(f"object {after}", c.q)
-            within = objects(c, np)
-        elif after:
-            return None
+        if after:  # "in the kitchen", "on the table": where the candidates are
+            within = objects(c, parse_np(f"{kind or 'object'} {after}", c.q))
         anchors = ()
     elif rel in ("left", "right"):
         if after:

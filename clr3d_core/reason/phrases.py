@@ -8,7 +8,8 @@ close to the sofa). Concept words are open vocabulary and kept in the singular. 
 no name of a thing is refused with a :class:`ParseError` saying what can be asked, rather than
 kept as an unknown concept that some label would then answer for: a clause ("what colour is
 the table" -> "colour is the table"; "what is the table made of"), an attribute (colour,
-shape, material), a number ("are there two chairs?"), a bare pronoun ("what type of room is
+shape, material), a degree other than size ("taller"), a number ("are there two chairs?"),
+a bare pronoun ("what type of room is
 this?"), left/right without a viewpoint, or a part of the room (wall, floor, ceiling, door,
 window: segmentation makes no instance of them, so "is there a picture on the wall?" would
 take the picture for the wall). Sentences are in :mod:`clr3d_core.reason.grammar`.
@@ -151,6 +152,10 @@ _QUANTITY_WORDS = frozenset(("two", "three", "four", "five", "six", "seven", "ei
                              "ten", "more", "most", "fewer", "fewest", "less", "least",
                              "many", "much", "as", "than", "several", "multiple"))
 _NEEDS_VIEWPOINT = "left and right need a viewpoint: start with 'Viewing the tv from the sofa, ...'"
+_UNSUPPORTED_DEGREES = frozenset(("taller", "tallest", "shorter", "shortest", "higher",
+                                  "highest", "lower", "lowest", "wider", "widest", "longer",
+                                  "longest", "heavier", "heaviest", "older", "oldest", "newer",
+                                  "newest", "largest", "biggest", "smallest", "tiniest"))
 _PRONOUNS = frozenset(("this", "that", "these", "those", "it", "they", "them", "here",
                       "there"))
 _PREPOSITIONS = frozenset(("of", "to", "from", "with", "by", "on", "in", "at", "for", "near",
@@ -251,6 +256,9 @@ def parse_np(text: str, q: str) -> NP:
         raise ParseError(q, f"an object's {head[0]} is not something asked about here: ask "
                             f"what objects are, how many there are, where they are or how "
                             f"they compare")
+    if any(w in _UNSUPPORTED_DEGREES for w in head):
+        raise ParseError(q, "sizes are compared as larger / smaller and largest / smallest "
+                            "('Is the plant larger than the chair?')")
     if any(w in _QUANTITY_WORDS or w.isdigit() for w in head):
         raise ParseError(q, "numbers of objects are asked as 'How many chairs are there?' or "
                             "'Are there more chairs than tables?'")
