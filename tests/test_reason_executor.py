@@ -29,6 +29,8 @@ CASES = [
     ("COUNT_ROOM(FILTER_ROOM[chair,lacks]())", "1", None, (0,)),
     ("COUNT_ROOM(FILTER_ROOM[cup,has](FILTER_ROOM[chair,has]()))", "1", None, (1,)),
     ("EXIST_ROOM(FILTER_ROOM[office,type]())", "no", None, ()),
+    ("COUNT_ROOM(FILTER_ROOM[room,type]())", "3", None, (0, 1, 2)),
+    ("COUNT_ROOM(FILTER_ROOM[room,type](FILTER_ROOM[chair,has]()))", "2", None, (1, 2)),
     (f"EXIST_RELATION[on_top_of](FILTER[cup](), {THE('coffee table')})", "yes", (3, 4), None),
     (f"COUNT_RELATION[inside](FILTER[book](), {THE('bookshelf')})", "2", (6, 7, 8), None),
     (f"COUNT_RELATION[close](FILTER[chair](), {THE('table')})", "3", (10, 11, 12, 13), None),

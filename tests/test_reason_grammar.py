@@ -88,6 +88,12 @@ def test_counting_rooms_of_a_type():
     for q in ("How many bedrooms are there?", "How many bedrooms does the house have?",
               "Count the bedrooms."):
         assert parse(q).same_as(want), q
+    every = Program.from_text("COUNT_ROOM(FILTER_ROOM[room,type]())")
+    for q in ("How many rooms are there?", "How many rooms does the house have?",
+              "What is the number of rooms?"):
+        assert parse(q).same_as(every), q
+    assert parse("How many rooms have beds?").same_as(
+        Program.from_text("COUNT_ROOM(FILTER_ROOM[bed,has]())"))
     assert parse("How many beds are there?").steps[-1].op == "COUNT"
 
 

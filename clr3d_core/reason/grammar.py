@@ -12,7 +12,8 @@ from V"), needed by left and right, and one **sentence**, tried in this order:
 3. count comparisons: "are there more / fewer X than Y", "... X in the room with Z than in the
    other rooms", "... X in the kitchen than in the bedroom", "is the number of X greater than
    the number of Y", "do X outnumber Y";
-4. room questions: "how many rooms have (no) X", "how many rooms have both X and Y", "in how many
+4. room questions: "how many rooms are there" (FILTER_ROOM[room,type]: every room), "how many
+   rooms have (no) X", "how many rooms have both X and Y", "in how many
    rooms is there X", "is there a room with X", "what type of room is X in", "is there a kitchen";
 5. superlatives: "what is the closest object to X", "which object is farthest from X", "what is
    the largest object (in the kitchen)", "what is the leftmost object";
@@ -33,6 +34,7 @@ from collections.abc import Callable
 from .builder import ProgramBuilder
 from .lexicon import (COMPARATIVE_PHRASES, GENERIC_NOUNS, SIZE_WORDS, SUPERLATIVE_PHRASES,
                       singularize)
+from .operators import ANY_ROOM
 from .phrases import (NP, WHOLE_SCENE_NOUNS, ParseContext, ParseError, alternation, anchors_for,
                       normalize, obj, objects, parse_np, room_type_of, strip_suffixes)
 from .program import Program, ProgramError
@@ -178,6 +180,11 @@ def _has_list(text: str, c: ParseContext) -> list[tuple[str, str]]:
 
 
 def _rooms_sentence(s: str, c: ParseContext) -> Program | None:
+    if re.match(r"^(?:how many|what number of|what is the number of|the number of|count the|"
+                r"count)(?: of the)? rooms(?: are there| does the (?:house|scene) have| do you "
+                r"see| can you see| are in the (?:house|scene)| in the (?:house|scene)| in "
+                r"total)?$", s):
+        return _answer(c, c.b.count_rooms(c.b.rooms(ANY_ROOM, "type")))
     m = re.match(r"^(?:how many|what number of|the number of|count the|count)(?: of the)? rooms "
                  r"(?:are "
                  r"there )?(?:that |which )?(?P<neg>do not |does not |have no |lack |lacks "

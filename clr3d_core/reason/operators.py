@@ -31,9 +31,11 @@ ARG_KINDS = {
     "comparative": f"a relation with comparative forms: {', '.join(COMPARATIVES)}",
     "attribute": "what to query: category or room_type",
     "room_mode": "has (rooms with an instance of the concept), lacks (rooms without one) or "
-                 "type (rooms of that type)",
+                 "type (rooms of that type; the type 'room' is every room)",
 }
 ATTRIBUTES = ("category", "room_type")
+ANY_ROOM = "room"
+"""FILTER_ROOM[room,type]: every room ("how many rooms are there?"), whatever its type."""
 ROOM_MODES = ("has", "lacks", "type")
 
 
@@ -153,6 +155,8 @@ def _filter_room(ctx, inputs, args):
     concept, mode = args
     pool = inputs[0] if inputs else ctx.all_rooms
     if mode == "type":
+        if normalize_concept(concept) == ANY_ROOM:
+            return Output(tuple(pool))
         return Output(tuple(r for r in pool if ctx.room_matches(r, concept)))
     having = {ctx.instance(i).room for i in ctx.all_objects if ctx.matches(i, concept)}
     return Output(tuple(r for r in pool if (r in having) == (mode == "has")))
