@@ -92,6 +92,10 @@ def test_counting_rooms_of_a_type():
     for q in ("How many rooms are there?", "How many rooms does the house have?",
               "What is the number of rooms?"):
         assert parse(q).same_as(every), q
+    assert parse("Is there a bedroom with a tv?").same_as(Program.from_text(
+        "EXIST_ROOM(FILTER_ROOM[tv,has](FILTER_ROOM[bedroom,type]()))"))
+    assert parse("Is there a room with a bed and a lamp?").same_as(Program.from_text(
+        "EXIST_ROOM(FILTER_ROOM[lamp,has](FILTER_ROOM[bed,has]()))"))
     assert parse("How many rooms have beds?").same_as(
         Program.from_text("COUNT_ROOM(FILTER_ROOM[bed,has]())"))
     assert parse("How many beds are there?").steps[-1].op == "COUNT"
@@ -142,6 +146,7 @@ def test_normalisation():
     ("What shape is the rug?", "shape is not something asked about"),
     ("What is the table made of?", "'table made of' is not the name of an object"),
     ("What is the dresser next to?", "'dresser next to' is not the name of an object"),
+    ("What is the rug under?", "'rug under' is not the name of an object"),
     ("What type of room is this?", "'this' does not say which object"),
     ("How many objects are there?", "say which objects: name a kind"),
     ("Are there two chairs?", "numbers of objects are asked as"),

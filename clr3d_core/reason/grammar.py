@@ -207,11 +207,14 @@ def _rooms_sentence(s: str, c: ParseContext) -> Program | None:
             node = c.b.rooms(concept, mode, within=node)
         return _answer(c, c.b.count_rooms(node))
     m = re.match(r"^(?:is there|are there|does the house have|do you see|is there any|does "
-                 r"the scene have|can you find) (?:a |any )?rooms? (?:with|that has|that have"
-                 r"|containing|which has|that contains|where there is|where there are|having"
-                 r"|holding|which contains) (?P<a>.+)$", s)
-    if m:
-        node = None
+                 r"the scene have|can you find) (?:a |an |any )?(?P<room>.+?) (?:with|that has|"
+                 r"that have|containing|which has|that contains|where there is|where there are|"
+                 r"having|holding|which contains) (?P<a>.+)$", s)
+    rt = room_type_of(m.group("room")) if m and m.group("room") not in ("room", "rooms") \
+        else None
+    if m and (rt is not None or m.group("room") in ("room", "rooms")):
+        # "is there a room with X", "is there a bedroom with a tv"
+        node = c.b.rooms(rt, "type") if rt is not None else None
         for concept, mode in _has_list(m.group("a"), c):
             node = c.b.rooms(concept, mode, within=node)
         return _answer(c, c.b.exist_rooms(node))

@@ -159,7 +159,8 @@ _UNSUPPORTED_DEGREES = frozenset(("taller", "tallest", "shorter", "shortest", "h
 _PRONOUNS = frozenset(("this", "that", "these", "those", "it", "they", "them", "here",
                       "there"))
 _PREPOSITIONS = frozenset(("of", "to", "from", "with", "by", "on", "in", "at", "for", "near",
-                          "made"))
+                          "made", "under", "below", "above", "over", "beside", "behind",
+                          "inside", "next", "between"))
 _ATTRIBUTE_WORDS = frozenset(("colour", "color", "colours", "colors", "material", "materials",
                               "shape", "texture", "pattern"))
 
