@@ -256,3 +256,16 @@ def test_a_description_within_a_room_leaves_the_other_rooms_alike_free():
     view = GroundTruthView(dataclasses.replace(gt, objects=gt.objects + (corner,)))
     res = execute(Program.from_text(f"QUERY[category](RELATION_MOST[far]({KITCHEN_CUP}))"), view)
     assert res.answer == "cup" and res.trace[-2].value == 20
+
+
+@pytest.mark.parametrize("question, answer, highlight", [
+    ("What is the pillow on?", "bed", (16,)),
+    ("What is the pillow lying on?", "bed", (16,)),
+    ("Which lamp is closest to the bed?", "lamp", (17,)),
+    ("How many rooms are there?", "3", ()),
+])
+def test_parsed_questions_answer_on_the_scene_graph(view, question, answer, highlight):
+    from clr3d_core.reason.grammar import parse
+
+    res = execute(parse(question), view)
+    assert res.answer == answer and tuple(res.highlight) == highlight, (res.answer, res.highlight)

@@ -123,6 +123,14 @@ def test_superlatives_among_one_kind_or_place(question, program):
     assert parse(question).same_as(Program.from_text(program)), parse(question)
 
 
+def test_what_an_object_stands_on_is_the_closest_object_below_it():
+    want = Program.from_text("QUERY[category](RELATION_MOST[close](RELATION[below]("
+                             "GET_INSTANCE(FILTER[lamp]())), GET_INSTANCE(FILTER[lamp]())))")
+    for q in ("What is the lamp on?", "What is the lamp standing on?",
+              "What is the lamp on top of?"):
+        assert parse(q).same_as(want), q
+
+
 def test_room_types_versus_inside():
     assert parse("How many chairs are in the kitchen?").steps[0].op == "FILTER_ROOM"
     assert parse("How many chairs are in the dining room?").steps[0].args == ("dining room",

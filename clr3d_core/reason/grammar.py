@@ -17,7 +17,8 @@ from V"), needed by left and right, and one **sentence**, tried in this order:
    rooms is there X", "is there a room with X", "what type of room is X in", "is there a kitchen";
 5. superlatives: "what is the closest object to X", "which object is farthest from X", "what is
    the largest object (in the kitchen)", "what is the leftmost object";
-6. queries: "what is on top of X", "what is the object inside X";
+6. queries: "what is on top of X", "what is the object inside X", "what is X (standing) on"
+   (of the objects below X, the closest to it);
 7. counts: "how many X (are) REL Y", "how many X does the kitchen have";
 8. existence: "is there X REL Y", "are there any X", "is the X REL Y", "is the X large",
    "does the room with Y have X".
@@ -296,6 +297,17 @@ _QUERY_LEAD = re.compile(
     r"what category is) (?P<rest2>.+)$")
 
 
+def _support_query(s: str, c: ParseContext) -> Program | None:
+    """"What is the lamp on?": of the objects below the lamp, the closest to it (its support;
+    the rug under the table it stands on is farther)."""
+    m = re.match(r"^(?:what|which object|which thing) (?:is|are) (?P<x>.+?) (?:standing |sitting "
+                 r"|resting |lying |placed |kept |put )?(?:on|on top of|upon)$", s)
+    if not m:
+        return None
+    x = obj(c, parse_np(m.group("x"), c.q))
+    return _answer(c, c.b.query(c.b.most("close", (x,), within=c.b.relate("below", (x,)))))
+
+
 def _query(s: str, c: ParseContext) -> Program | None:
     m = _QUERY_LEAD.match(s)
     if not m:
@@ -400,8 +412,8 @@ def _exist(s: str, c: ParseContext) -> Program | None:
 
 
 _SENTENCES: tuple[Callable[[str, ParseContext], "Program | None"], ...] = (
-    _which_of_two, _count_compare, _size_compare, _rooms_sentence, _superlative, _count, _query,
-    _exist)
+    _which_of_two, _count_compare, _size_compare, _rooms_sentence, _superlative, _count,
+    _support_query, _query, _exist)
 
 
 def parse(question: str) -> Program:
