@@ -33,6 +33,7 @@ def test_ground_counts_voxels_renders_and_reuses(room, tmp_path, monkeypatch, ca
     assert main(args) == 0
     r = json.loads(capsys.readouterr().out)
     assert r["concept"] == "fridge" and r["voxels"] > 0 and r["threshold"] == 0.5
+    assert r["names"] == "refrigerator"
     assert 0 < r["voxels"] < r["voxels_total"] and png.is_file()
     assert (room / ".clr3d" / "features" / "semantic.npz").is_file()
     assert main(args) == 2                                   # the heatmap exists: refused
@@ -41,4 +42,6 @@ def test_ground_counts_voxels_renders_and_reuses(room, tmp_path, monkeypatch, ca
     r2 = json.loads(capsys.readouterr().out)
     assert r2["voxels"] == 0                                 # no sofa in this kitchen
     assert any("reused the feature grid" in n for n in r2["notes"])
+    assert main(["ground", str(room), "kitten", "--features", "semantic"]) == 0
+    assert "names no label of the vocabulary" in capsys.readouterr().out
     assert main(["ground", str(room), "fridge", "--frame", "99"]) == 2

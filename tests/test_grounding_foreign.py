@@ -85,6 +85,8 @@ def test_grounding_a_foreign_word_does_not_take_a_labels_voxels():
     g = Grounder(feats, enc.encode)
     np.testing.assert_array_equal(g.filter("couch"), sofa)
     assert g.ground("kitten").count == 0 and "sofa" in g.ground("kitten").competitors
+    assert g.ground("kitten").names is None and g.ground("couch").names == "sofa"
+    assert g.ground("sofa").names == "sofa"
     plain = Grounder(feats, enc.encode, cfg=GroundingConfig(open_set=False))
     np.testing.assert_array_equal(plain.filter("kitten"), sofa)  # what the list prevents
 

@@ -60,7 +60,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
               "voxels": res.count, "voxels_total": int(len(res.probability)),
               "threshold": res.threshold, "ms_per_concept": round(ms, 2),
               "max_probability": float(res.probability.max(initial=0.0)),
-              "notes": list(sf.notes)}
+              "names": res.names, "notes": list(sf.notes)}
     if out is not None:
         from ..field import render_camera
         from ..scene.images import load_depth, load_image
@@ -85,6 +85,10 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
 def _describe(r: dict[str, Any]) -> str:
     lines = [f"'{r['concept']}': {r['voxels']} of {r['voxels_total']} voxels at probability >= "
              f"{r['threshold']:.2f} ({r['features']} features, {r['ms_per_concept']:.1f} ms)"]
+    if r["names"] is None:
+        lines.append("  it names no label of the vocabulary: grounded by its own text alone")
+    elif r["names"] != r["concept"]:
+        lines.append(f"  it names the label '{r['names']}'")
     if "heatmap" in r:
         lines.append(f"  heatmap of frame {r['frame']} -> {r['heatmap']}")
     lines += [f"  {n}" for n in r["notes"]]

@@ -108,6 +108,8 @@ class ConceptScores:
     score : (M,) float32 raw dot product voxel feature . concept text.
     selected : (M,) bool, FILTER's result (argmax is the concept and probability >= threshold).
     competitors : the vocabulary labels it competed with.
+    names : the vocabulary label the word is or names ("couch" -> "sofa"); None when it names
+        none and is grounded by its own text alone.
     """
 
     concept: str
@@ -116,6 +118,7 @@ class ConceptScores:
     selected: np.ndarray
     threshold: float
     competitors: tuple[str, ...]
+    names: str | None = None
 
     @property
     def count(self) -> int:
@@ -248,7 +251,9 @@ class Grounder:
         prob, selected, score = (self._per_voxel(x) for x in (prob, selected, score))
         log.debug("%r: %d of %d voxels (same concept as %s)", word, int(selected.sum()),
                   len(prob), [v for v, s in zip(self.vocabulary, same) if s])
-        return ConceptScores(word, prob, score, selected, self.cfg.threshold, competitors)
+        names = (word if word in self.vocabulary
+                 else self.vocabulary[named] if named >= 0 else None)
+        return ConceptScores(word, prob, score, selected, self.cfg.threshold, competitors, names)
 
     def filter(self, concept: str) -> np.ndarray:
         """FILTER(concept): (n,) int64 indices of the voxels of ``concept``."""
