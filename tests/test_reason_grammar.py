@@ -166,6 +166,7 @@ def test_normalisation():
     ("How many windows are there?", "the window is part of the room"),
     ("Is the plant taller than the chair?", "sizes are compared as larger"),
     ("What is the tallest object?", "sizes are compared as larger"),
+    ("What is on top of the largest table?", "a superlative is asked on its own"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     with pytest.raises(ParseError) as err:

@@ -271,7 +271,10 @@ def _superlative(s: str, c: ParseContext) -> Program | None:
     if kind is not None and (kind.split()[0] in ("the", "a", "an") or
                              not re.fullmatch(r"[a-z][a-z ]*", kind)):
         return None
-    within = objects(c, parse_np(kind, c.q)) if kind is not None else None
+    try:
+        within = objects(c, parse_np(kind, c.q)) if kind is not None else None
+    except ParseError:  # "what is on top of the largest table": not a superlative question
+        return None
     if rel in ("large", "small"):
         if after:  # "in the kitchen", "on the table": where the candidates are
             within = objects(c, parse_np(f"{kind or 'object'} {after}", c.q))

@@ -8,11 +8,11 @@ close to the sofa). Concept words are open vocabulary and kept in the singular. 
 no name of a thing is refused with a :class:`ParseError` saying what can be asked, rather than
 kept as an unknown concept that some label would then answer for: a clause ("what colour is
 the table" -> "colour is the table"; "what is the table made of"), an attribute (colour,
-shape, material), a degree other than size ("taller"), a number ("are there two chairs?"),
-a bare pronoun ("what type of room is
-this?"), left/right without a viewpoint, or a part of the room (wall, floor, ceiling, door,
-window: segmentation makes no instance of them, so "is there a picture on the wall?" would
-take the picture for the wall). Sentences are in :mod:`clr3d_core.reason.grammar`.
+shape, material), a degree other than size ("taller"), a superlative inside a description
+("the largest table", asked on its own instead), a number ("are there two chairs?"), a bare
+pronoun ("what type of room is this?"), left/right without a viewpoint, or a part of the room
+(wall, floor, ceiling, door, window: segmentation makes no instance of them, so "is there a
+picture on the wall?" would take the picture for the wall). Sentences are in :mod:`clr3d_core.reason.grammar`.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 from ..errors import InputError
 from .builder import ProgramBuilder
-from .lexicon import (GENERIC_NOUNS, RELATION_PHRASES, ROOM_WORDS, SIZE_WORDS, VIEW_PHRASES,
-                      singularize)
+from .lexicon import (GENERIC_NOUNS, RELATION_PHRASES, ROOM_WORDS, SIZE_WORDS,
+                      SUPERLATIVE_PHRASES, VIEW_PHRASES, singularize)
 
 EXAMPLES = (
     "How many chairs are there?",
@@ -143,9 +143,10 @@ _HEAD_FILLERS = frozenset(("that", "which", "is", "are", "located", "placed", "s
                            "sits", "lie", "lies", "hang", "hangs", "hanging", "stored",
                            "present", "visible"))
 
-# Words that make a head a clause rather than a noun ("what colour is the table" -> head
-# "colour is the table"; "what is the table made of" -> "table made of"), and attributes that
-# the operators do not query.
+# Words that make a head no name of a thing (see the module docstring): a clause ("what colour
+# is the table" -> head "colour is the table"; "what is the table made of" -> "table made of"),
+# a quantity, a degree, a pronoun, a trailing preposition, an attribute the operators do not
+# query.
 _CLAUSE_WORDS = frozenset(("is", "are", "was", "were", "be", "the", "a", "an", "does", "do",
                            "did", "has", "have", "had"))
 _QUANTITY_WORDS = frozenset(("two", "three", "four", "five", "six", "seven", "eight", "nine",
@@ -155,7 +156,9 @@ _NEEDS_VIEWPOINT = "left and right need a viewpoint: start with 'Viewing the tv 
 _UNSUPPORTED_DEGREES = frozenset(("taller", "tallest", "shorter", "shortest", "higher",
                                   "highest", "lower", "lowest", "wider", "widest", "longer",
                                   "longest", "heavier", "heaviest", "older", "oldest", "newer",
-                                  "newest", "largest", "biggest", "smallest", "tiniest"))
+                                  "newest"))
+_SUPERLATIVE_WORDS = frozenset(w for ps in SUPERLATIVE_PHRASES.values() for p in ps
+                               for w in p.split() if w.endswith(("est", "most")) and w != "most")
 _PRONOUNS = frozenset(("this", "that", "these", "those", "it", "they", "them", "here",
                       "there"))
 _PREPOSITIONS = frozenset(("of", "to", "from", "with", "by", "on", "in", "at", "for", "near",
@@ -260,6 +263,9 @@ def parse_np(text: str, q: str) -> NP:
     if any(w in _UNSUPPORTED_DEGREES for w in head):
         raise ParseError(q, "sizes are compared as larger / smaller and largest / smallest "
                             "('Is the plant larger than the chair?')")
+    if any(w in _SUPERLATIVE_WORDS for w in head):
+        raise ParseError(q, "a superlative is asked on its own, as in 'Which table is the "
+                            "largest?' or 'What is the closest object to the sofa?'")
     if any(w in _QUANTITY_WORDS or w.isdigit() for w in head):
         raise ParseError(q, "numbers of objects are asked as 'How many chairs are there?' or "
                             "'Are there more chairs than tables?'")
