@@ -118,3 +118,20 @@ def test_ask_command_says_which_words_it_does_not_know(prepared, capsys):
                      "--features", "semantic"]) == 0
     out = capsys.readouterr().out
     assert "A: 0" in out and "'kitten' is no concept CLR3D knows" in out
+
+
+def test_places_the_generator_never_makes_name_no_room_type(prepared):
+    from clr3d_core.datagen.catalog import ROOM_TYPES
+    from clr3d_core.grounding.foreign import FOREIGN_ROOMS
+
+    assert not set(FOREIGN_ROOMS) & set(ROOM_TYPES)
+    view = PreparedView(prepared, embed=shared_text_encoder().encode)
+    plain = PreparedView(prepared, embed=shared_text_encoder().encode, open_set=False)
+    for word in ("garage", "corridor", "attic", "hallway"):
+        # by similarity alone each names some room type ("garage" the generic "room" here)
+        assert plain.named_room_type(word) is not None, word
+        assert view.named_room_type(word) is None, word
+    for word, room in (("bedroom", "bedroom"), ("master bedroom", "bedroom"),
+                       ("restroom", "bathroom"), ("kitchenette", "kitchen"),
+                       ("home office", "office"), ("family room", "living room")):
+        assert view.named_room_type(word) == plain.named_room_type(word) == room, word

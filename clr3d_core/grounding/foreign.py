@@ -61,8 +61,19 @@ FOREIGN_WORDS: tuple[str, ...] = (
 """Common nouns for things that are none of the vocabulary's labels (see the module docstring)."""
 
 
-def foreign_embeddings(embed: Callable[[Sequence[str]], np.ndarray]) -> np.ndarray:
-    """(len(FOREIGN_WORDS), D) float32 unit text embeddings of :data:`FOREIGN_WORDS` by
-    ``embed`` (words -> (n, D) unit embeddings; MiniLM's are cached, so only the first call of
-    a process encodes them)."""
-    return np.asarray(embed(list(FOREIGN_WORDS)), np.float32)
+FOREIGN_ROOMS: tuple[str, ...] = (
+    "garage", "attic", "basement", "cellar", "hallway", "corridor", "staircase", "laundry room",
+    "utility room", "garden", "balcony", "porch", "terrace", "gym", "library", "playroom",
+    "storage room", "workshop", "sunroom", "lobby", "classroom", "shop", "church", "theatre",
+    "hospital room", "prison cell",
+)
+"""Rooms and places the generator never makes, for room types: "how many garages are there?"
+names no room type (by similarity alone "garage" named "bedroom", "corridor" "bathroom")."""
+
+
+def foreign_embeddings(embed: Callable[[Sequence[str]], np.ndarray],
+                       words: tuple[str, ...] = FOREIGN_WORDS) -> np.ndarray:
+    """(len(words), D) float32 unit text embeddings of ``words`` (:data:`FOREIGN_WORDS` or
+    :data:`FOREIGN_ROOMS`) by ``embed`` (words -> (n, D) unit embeddings; MiniLM's are cached,
+    so only the first call of a process encodes them)."""
+    return np.asarray(embed(list(words)), np.float32)

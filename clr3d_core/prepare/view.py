@@ -11,7 +11,9 @@ itself, so "chair" never matches an armchair. A word for something outside the v
 names nothing even so when a word of :data:`~clr3d_core.grounding.foreign.FOREIGN_WORDS` is at
 least as similar to it as the label (``open_set``): "how many dogs are there?" is 0, not the
 number of plants ("dog" is 0.435 from "plant"). Room types are matched against the room types
-of the generator by similarity alone.
+of the generator the same way, the foreign words being rooms it never makes
+(:data:`~clr3d_core.grounding.foreign.FOREIGN_ROOMS`): "how many garages are there?" is 0, not
+the number of bedrooms.
 
 :meth:`PreparedView.likeness` is how much an instance looks like the label a word names (its
 mean probability of that label, :mod:`clr3d_core.prepare.likeness`): what the executor resolves
@@ -50,7 +52,7 @@ class PreparedView:
         self.min_similarity = NAME_SIMILARITY if min_similarity is None else float(min_similarity)
         self._embed = embed
         self._open_set = open_set
-        self._foreign: np.ndarray | None = None  # FOREIGN_WORDS' embeddings, on first use
+        self._foreign: dict[tuple[str, ...], np.ndarray] = {}  # foreign words' embeddings
         self._labels = tuple(dict.fromkeys(normalize_concept(w) for w in (
             *prepared.label_names, *default_vocabulary())))
         self._room_types = tuple(dict.fromkeys((*ROOM_TYPES, *(r.type for r in prepared.rooms))))
@@ -77,17 +79,32 @@ class PreparedView:
         best = nearest_label(vecs[0], vecs[1:], self.min_similarity, foreign)
         return choices[best] if best >= 0 else None
 
-    def _named_label(self, concept: str) -> str | None:
-        """The vocabulary label a concept word names, or None."""
+    def _foreign_of(self, words: tuple[str, ...]) -> np.ndarray | None:
+        """Embeddings of ``words`` (a foreign list) on first use; None without ``open_set``."""
         from ..grounding.foreign import foreign_embeddings
 
+        if not self._open_set:
+            return None
+        if words not in self._foreign:
+            self._foreign[words] = foreign_embeddings(self._embed, words)
+        return self._foreign[words]
+
+    def _named_label(self, concept: str) -> str | None:
+        """The vocabulary label a concept word names, or None."""
+        from ..grounding.foreign import FOREIGN_WORDS
+
         word = normalize_concept(concept)
-        if self._open_set and word not in self._labels and self._foreign is None:
-            self._foreign = foreign_embeddings(self._embed)
-        return self._nearest(word, self._labels, self._foreign if self._open_set else None)
+        return self._nearest(word, self._labels,
+                             None if word in self._labels else self._foreign_of(FOREIGN_WORDS))
 
     def _named_room_type(self, room_type: str) -> str | None:
-        return self._nearest(normalize_concept(room_type), self._room_types)
+        """The room type a word names, or None (also when it is nearer a place the generator
+        never makes, :data:`~clr3d_core.grounding.foreign.FOREIGN_ROOMS`)."""
+        from ..grounding.foreign import FOREIGN_ROOMS
+
+        word = normalize_concept(room_type)
+        return self._nearest(word, self._room_types,
+                             None if word in self._room_types else self._foreign_of(FOREIGN_ROOMS))
 
     def matches(self, instance: Instance, concept: str) -> bool:
         label = self.named_label(concept)
