@@ -211,9 +211,9 @@ def _rooms_sentence(s: str, c: ParseContext) -> Program | None:
                  r"the scene have|can you find) (?:a |an |any )?(?P<room>.+?) (?:with|that has|"
                  r"that have|containing|which has|that contains|where there is|where there are|"
                  r"having|holding|which contains) (?P<a>.+)$", s)
-    rt = room_type_of(m.group("room")) if m and m.group("room") not in ("room", "rooms") \
-        else None
-    if m and (rt is not None or m.group("room") in ("room", "rooms")):
+    any_room = m is not None and m.group("room") in ("room", "rooms")
+    rt = room_type_of(m.group("room")) if m is not None and not any_room else None
+    if any_room or rt is not None:
         # "is there a room with X", "is there a bedroom with a tv"
         node = c.b.rooms(rt, "type") if rt is not None else None
         for concept, mode in _has_list(m.group("a"), c):
