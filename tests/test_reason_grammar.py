@@ -140,6 +140,19 @@ def test_room_types_versus_inside():
 
 def test_normalisation():
     assert normalize("  Can you tell me: what's ON the Table?? ") == "what is on the table"
+    assert normalize("Is there a T.V. here?") == "is there a tv here"
+
+
+@pytest.mark.parametrize("question", [
+    "What is to the left of the tv when viewed from the sofa?",
+    "What is on the left of the tv, seen from the sofa?",
+    "Standing at the sofa and facing the tv, what is on the left?",
+    "Viewing the tv from the sofa, what is on the left?",
+])
+def test_viewpoint_wordings(question):
+    want = Program.from_text("QUERY[category](GET_INSTANCE(RELATION[left](GET_INSTANCE("
+                             "FILTER[tv]()), GET_INSTANCE(FILTER[sofa]()))))")
+    assert parse(question).same_as(want), parse(question)
 
 
 @pytest.mark.parametrize("question, why", [
@@ -167,6 +180,20 @@ def test_normalisation():
     ("Is the plant taller than the chair?", "sizes are compared as larger"),
     ("What is the tallest object?", "sizes are compared as larger"),
     ("What is on top of the largest table?", "a superlative is asked on its own"),
+    ("Isn't there a chair?", "negations"),
+    ("How many chairs are not in the kitchen?", "negations"),
+    ("How big is the bed?", "compared, not measured"),
+    ("How far is the lamp from the bed?", "compared, not measured"),
+    ("What is the distance between the lamp and the bed?", "compared, not measured"),
+    ("Is the tv closer to the sofa than the lamp?", "distances are compared as 'Which is"),
+    ("Is the lamp further from the bed than the chair?", "distances are compared as"),
+    ("Is the lamp as big as the bed?", "equal sizes cannot be asked"),
+    ("Is the number of chairs equal to the number of tables?", "equal numbers cannot be"),
+    ("Are there the same number of chairs and tables?", "equal numbers cannot be asked"),
+    ("Are there more chairs or tables?", "counts are compared as"),
+    ("Is there a chair in every room?", "questions about every room"),
+    ("Do all rooms have a lamp?", "questions about every room"),
+    ("How many cups are on tables?", "'cups on tables' is not the name of an object"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     with pytest.raises(ParseError) as err:

@@ -3,8 +3,11 @@
 It reads every question template and many other wordings. After normalisation (lower case,
 contractions expanded, polite prefixes such as "can you tell me" and trailing "in the room"
 dropped) a question is an optional **viewpoint** ("viewing T from V, ...", "looking at T from V,
-...", "if you stand at V and look at T, ...", "from V looking at T, ...", or "..., when viewing T
-from V"), needed by left and right, and one **sentence**, tried in this order:
+...", "if you stand at V and look at T, ...", "from V looking at T, ...", "..., when viewing T
+from V", or "what is left of T when seen from V"), needed by left and right, and one
+**sentence**. Forms no operator answers are refused first, each with what to ask instead
+(negations, measurements, "is A closer to C than B", equal sizes or numbers, "every room").
+The sentences are tried in this order:
 
 1. which-of-two comparisons: "which is closer to C, A or B", "which of A and B is larger",
    "is A or B farther from C", "between A and B, which is more to the left";
@@ -56,7 +59,8 @@ _VIEW_PATTERNS = [re.compile(p) for p in (
     r"front of) (?P<v>.+?) (?:and |, )?(?:look|looks|looking|face|faces|facing|looked) (?:at |"
     r"towards |toward |to )?(?P<t>.+?) , (?P<rest>.+)$",
     r"^(?:standing|sitting|from) (?:at |by |on |next to |near |beside )?(?P<v>.+?) (?:and |, )?"
-    r"(?:looking|facing|looking straight) (?:at|towards|toward) (?P<t>.+?) , (?P<rest>.+)$",
+    r"(?:(?:looking|looking straight) (?:at|towards|toward)|facing(?: towards| toward)?) "
+    r"(?P<t>.+?) , (?P<rest>.+)$",
     r"^from (?:the viewpoint of |the perspective of |the position of |the point of view of )?"
     r"(?P<v>.+?) (?:, )?(?:looking|facing|towards|toward|looking towards) (?:at |towards "
     r"|toward )?(?P<t>.+?) , (?P<rest>.+)$",
@@ -65,6 +69,11 @@ _VIEW_PATTERNS = [re.compile(p) for p in (
     r"^(?P<rest>.+?) (?:, )?(?:viewing|looking at|seen|viewed|as seen) (?P<t>.+?) from "
     r"(?P<v>.+)$",
 )]
+# "what is (to the) left of T (when) seen from V": the side is of T, the viewer at V looking at T.
+_SIDE_OF_VIEW = re.compile(
+    r"^(?P<pre>.+?) (?:on |to )?(?:the )?(?P<side>left|right) (?:hand side )?of (?P<t>.+?) "
+    r"(?:, )?(?:when |if |as )?(?:it is |you are )?(?:viewed|seen|looked at|looking|watched) "
+    r"from (?P<v>.+)$")
 
 
 def _answer(c: ParseContext, node: int) -> Program:
@@ -414,6 +423,44 @@ def _exist(s: str, c: ParseContext) -> Program | None:
     return None
 
 
+# 0. forms no operator answers, each refused with what can be asked instead ---------------------
+
+_DISTANCES = "|".join(re.escape(p) for r in ("close", "far", "left", "right")
+                      for p in COMPARATIVE_PHRASES[r])
+_REFUSALS: tuple[tuple[re.Pattern, str], ...] = tuple((re.compile(p), why) for p, why in (
+    (r"^(?:is|are|does|do|has|have|can|could) not\b|^(?:is|are) there not\b",
+     "negations are not understood; ask 'Is there a chair?' or 'How many rooms have no "
+     "chairs?'"),
+    (r"^how (?:big|large|small|tall|high|far|wide|long|deep|heavy|close|near)\b|\bdistances?\b|"
+     r"^what size\b|\bhow much space\b|\bdimensions?\b",
+     "sizes and distances are compared, not measured: ask 'Is the lamp larger than the bed?' "
+     "or 'Which is closer to the bed, the lamp or the chair?'"),
+    (rf"^(?:is|are) .+ (?:{_DISTANCES}) .*\bthan\b",
+     "distances are compared as 'Which is closer to the sofa, the tv or the lamp?'"),
+    (r"\bas (?:big|large|small|tall|wide|long) as\b|\bthe same size\b",
+     "sizes are compared as larger / smaller ('Is the plant larger than the chair?'); equal "
+     "sizes cannot be asked"),
+    (r"\bas (?:many|much|few) .+ as\b|\bthe same (?:number|amount|count)\b|\bequal (?:to|in)\b"
+     r"|\bequally many\b",
+     "numbers of objects are asked as 'How many chairs are there?' or 'Are there more chairs "
+     "than tables?'; equal numbers cannot be asked"),
+    (r"^(?:are there|is there|do you see|can you see) (?:more|fewer|less) (?!.* than ).+ or .+$",
+     "counts are compared as 'Are there more chairs than tables?'"),
+    (r"\b(?:every|each|all(?: the)?) rooms?\b",
+     "questions about every room are asked as 'How many rooms have no chairs?' (0: every "
+     "room has one) or 'How many rooms have chairs?'"),
+))
+
+
+def _refuse_unsupported(s: str, c: ParseContext) -> None:
+    """Raise a :class:`ParseError` saying what to ask instead when ``s`` (normalised) has a
+    form no operator answers: a negation, a measurement, a yes/no distance comparison, an
+    equality, a choice between two counts, a statement about every room."""
+    for pattern, why in _REFUSALS:
+        if pattern.search(s):
+            raise ParseError(c.q, why)
+
+
 _SENTENCES: tuple[Callable[[str, ParseContext], "Program | None"], ...] = (
     _which_of_two, _count_compare, _size_compare, _rooms_sentence, _superlative, _count,
     _support_query, _query, _exist)
@@ -430,13 +477,18 @@ def parse(question: str) -> Program:
         raise ParseError(str(question), "the question is empty")
     s = strip_suffixes(normalize(question))
     view = None
-    for p in _VIEW_PATTERNS:
+    m = _SIDE_OF_VIEW.match(s)
+    if m:
+        view = (parse_np(m.group("t"), question), parse_np(m.group("v"), question))
+        s = f"{m.group('pre')} on the {m.group('side')}"
+    for p in _VIEW_PATTERNS if view is None else ():
         m = p.match(s)
         if m:
             view = (parse_np(m.group("t"), question), parse_np(m.group("v"), question))
             s = strip_suffixes(m.group("rest").strip(" ,"))
             break
     c = ParseContext(ProgramBuilder(), question, view)
+    _refuse_unsupported(s, c)
     for sentence in _SENTENCES:
         c.b = ProgramBuilder()
         program = sentence(s, c)

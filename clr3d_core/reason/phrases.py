@@ -67,6 +67,7 @@ _SUFFIXES = ("please", "in the scene", "in the house", "in this house", "in this
 def normalize(question: str) -> str:
     """Lower case, punctuation off (commas kept as " , "), contractions expanded."""
     s = question.lower().replace("\u2019", "'").replace("-", " ")
+    s = re.sub(r"\b([a-z])\.([a-z])\.?(?![a-z])", r"\1\2", s)  # "t.v." -> "tv"
     for a, b in _CONTRACTIONS:
         s = re.sub(rf"\b{re.escape(a)}\b", b, s)
     s = re.sub(r"[;:]", ",", s)
@@ -168,6 +169,11 @@ _ATTRIBUTE_WORDS = frozenset(("colour", "color", "colours", "colors", "material"
                               "shape", "texture", "pattern"))
 
 
+_NOT_ROOM_TYPES = frozenset(("the", "other", "every", "each", "all", "any", "some", "no", "one",
+                             "another", "which", "what", "this", "that", "same", "whole"))
+"""First words of "<word> room" that make no room type ("every room", "the same room")."""
+
+
 def room_type_of(words: str) -> str | None:
     """The room type a phrase names ("the kitchen", "living room"), or None."""
     w = words
@@ -177,7 +183,7 @@ def room_type_of(words: str) -> str | None:
     if w in ROOM_WORDS or singularize(w) in ROOM_WORDS:
         return singularize(w)
     parts = w.split()
-    if len(parts) == 2 and parts[1] in ("room", "rooms") and parts[0] not in ("the", "other"):
+    if len(parts) == 2 and parts[1] in ("room", "rooms") and parts[0] not in _NOT_ROOM_TYPES:
         return f"{parts[0]} room"
     return None
 
@@ -248,7 +254,7 @@ def parse_np(text: str, q: str) -> NP:
         np.size = SIZE_WORDS[head.pop(0)]
     while head and head[-1] in _HEAD_FILLERS:
         head.pop()
-    if head and head[0] in ("no", "not", "none", "without"):
+    if any(w in ("no", "not", "none", "without", "nor") for w in head):
         raise ParseError(q, "negations are not understood; ask 'Is there a chair?' or 'How "
                             "many rooms have no chairs?'")
     if any(w in ("or", "and", ",", "nor") for w in head):
@@ -273,6 +279,9 @@ def parse_np(text: str, q: str) -> NP:
         raise ParseError(q, _NEEDS_VIEWPOINT)
     if any(w in _CLAUSE_WORDS for w in head) or (head and head[-1] in _PREPOSITIONS):
         raise ParseError(q, f"{' '.join(head)!r} is not the name of an object")
+    if any(w in _PREPOSITIONS and w != "of" for w in head[1:-1]):
+        raise ParseError(q, f"{' '.join(head)!r} is not the name of an object: say which one "
+                            f"it is related to, as in 'How many cups are on the table?'")
     noun = " ".join(head)
     if noun and noun not in GENERIC_NOUNS:
         from ..grounding.concepts import STRUCTURE_LABELS
