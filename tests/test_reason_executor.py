@@ -263,6 +263,14 @@ def test_a_description_within_a_room_leaves_the_other_rooms_alike_free():
     ("What is the pillow lying on?", "bed", (16,)),
     ("Which lamp is closest to the bed?", "lamp", (17,)),
     ("How many rooms are there?", "3", ()),
+    # yes/no comparisons: EQUAL of the comparative's winner and the first object, showing both
+    # objects and the anchor; EQUAL of two counts, showing both counted sets
+    ("Is the coffee table closer to the sofa than the plant?", "yes", (1, 3, 9)),
+    ("Is the plant closer to the sofa than the coffee table?", "no", (1, 3, 9)),
+    ("Is the tv closer to the sofa than to the bookshelf?", "yes", (1, 2, 6)),
+    ("Is the plant farther from the sofa than the bookshelf?", "yes", (1, 6, 9)),
+    ("Are there as many cups as lamps?", "yes", (4, 5, 14, 17)),
+    ("Is the number of beds equal to the number of lamps?", "no", (5, 16, 17)),
 ])
 def test_parsed_questions_answer_on_the_scene_graph(view, question, answer, highlight):
     from clr3d_core.reason.grammar import parse

@@ -143,6 +143,33 @@ def test_normalisation():
     assert normalize("Is there a T.V. here?") == "is there a tv here"
 
 
+THE = "GET_INSTANCE(FILTER[{}]())".format
+
+
+@pytest.mark.parametrize("question, program", [
+    ("Is the tv closer to the sofa than the lamp?",
+     f"EQUAL(RELATION_MORE[close]({THE('tv')}, {THE('lamp')}, {THE('sofa')}), {THE('tv')})"),
+    ("Is the chair nearer to the table than the lamp is?",
+     f"EQUAL(RELATION_MORE[close]({THE('chair')}, {THE('lamp')}, {THE('table')}), "
+     f"{THE('chair')})"),
+    ("Is the lamp farther from the bed than from the sofa?",
+     f"EQUAL(RELATION_MORE[far]({THE('bed')}, {THE('sofa')}, {THE('lamp')}), {THE('bed')})"),
+    ("Viewing the tv from the sofa, is the lamp more to the left than the chair?",
+     f"EQUAL(RELATION_MORE[left]({THE('lamp')}, {THE('chair')}, {THE('tv')}, {THE('sofa')}), "
+     f"{THE('lamp')})"),
+    ("Are there as many chairs as tables?", "EQUAL(COUNT(FILTER[chair]()), COUNT(FILTER[table]()))"),
+    ("Is the number of chairs the same as the number of tables?",
+     "EQUAL(COUNT(FILTER[chair]()), COUNT(FILTER[table]()))"),
+    ("Are there the same number of chairs and tables?",
+     "EQUAL(COUNT(FILTER[chair]()), COUNT(FILTER[table]()))"),
+    ("Are there as many chairs in the kitchen as in the bedroom?",
+     "EQUAL(COUNT(FILTER[chair](GET_ROOM_INSTANCE(FILTER_ROOM[kitchen,type]()))), "
+     "COUNT(FILTER[chair](GET_ROOM_INSTANCE(FILTER_ROOM[bedroom,type]()))))"),
+])
+def test_yes_no_comparisons_and_equal_counts(question, program):
+    assert parse(question).same_as(Program.from_text(program)), parse(question)
+
+
 @pytest.mark.parametrize("question", [
     "What is to the left of the tv when viewed from the sofa?",
     "What is on the left of the tv, seen from the sofa?",
@@ -172,7 +199,6 @@ def test_viewpoint_wordings(question):
     ("How many objects are there?", "say which objects: name a kind"),
     ("Are there two chairs?", "numbers of objects are asked as"),
     ("Is there more than one plant?", "numbers of objects are asked as"),
-    ("Are there as many plants as books?", "numbers of objects are asked as"),
     ("What is to the left of the dresser?", "viewpoint"),
     ("Which room has the most chairs?", "numbers of objects are asked as"),
     ("Is there a picture on the wall?", "the wall is part of the room"),
@@ -185,11 +211,8 @@ def test_viewpoint_wordings(question):
     ("How big is the bed?", "compared, not measured"),
     ("How far is the lamp from the bed?", "compared, not measured"),
     ("What is the distance between the lamp and the bed?", "compared, not measured"),
-    ("Is the tv closer to the sofa than the lamp?", "distances are compared as 'Which is"),
-    ("Is the lamp further from the bed than the chair?", "distances are compared as"),
     ("Is the lamp as big as the bed?", "equal sizes cannot be asked"),
-    ("Is the number of chairs equal to the number of tables?", "equal numbers cannot be"),
-    ("Are there the same number of chairs and tables?", "equal numbers cannot be asked"),
+    ("Is the lamp more to the left than the chair?", "viewpoint"),
     ("Are there more chairs or tables?", "counts are compared as"),
     ("Is there a chair in every room?", "questions about every room"),
     ("Do all rooms have a lamp?", "questions about every room"),

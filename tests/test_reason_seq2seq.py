@@ -197,6 +197,33 @@ def test_save_load_round_trip_and_refusals(tiny_parser, tmp_path):
         load_parser(tmp_path / "lone.pt")
 
 
+def test_weights_from_before_an_operator_was_added_still_load(tiny_parser, tmp_path):
+    """Weights whose output tokens lack one of today's (EQUAL was added after the shipped
+    parser was trained) are laid onto today's tokens by name and never produce the new one."""
+    import torch
+
+    from clr3d_core.reason.seq2seq_model import TOKEN_ID
+
+    weights, meta = tiny_parser.save(tmp_path / "new.pt")
+    state = torch.load(weights, weights_only=True)
+    keep = [i for i, t in enumerate(STRUCTURAL_TOKENS) if t != "EQUAL"]
+    for key in ("tgt_embed.weight", "vocab.weight", "vocab.bias"):
+        state[key] = state[key][keep]
+    old_meta = json.loads(meta.read_text())
+    old_meta["output_tokens"] = [t for t in STRUCTURAL_TOKENS if t != "EQUAL"]
+    torch.save(state, tmp_path / "old.pt")
+    (tmp_path / "old.json").write_text(json.dumps(old_meta))
+    old = load_parser(tmp_path / "old.pt")
+    assert float(old.net.vocab.bias[TOKEN_ID["EQUAL"]]) == -1e4
+    for q, _ in PAIRS:
+        assert old(q).same_as(tiny_parser(q)), q
+
+    old_meta["output_tokens"][TOKEN_ID["COUNT"]] = "TALLY"  # a token this version lacks
+    (tmp_path / "old.json").write_text(json.dumps(old_meta))
+    with pytest.raises(InputError, match="old.json.*does not have \\(TALLY\\)"):
+        load_parser(tmp_path / "old.pt")
+
+
 # --- shipped weights and the registry ------------------------------------------------------------
 
 needs_shipped = pytest.mark.skipif(not shipped_parser_path().is_file(),

@@ -87,6 +87,9 @@ class ProgramBuilder:
     def smaller(self, a: int, b: int) -> int:
         return self._add("SMALLER_THAN", (a, b))
 
+    def equal(self, a: int, b: int) -> int:
+        return self._add("EQUAL", (a, b))
+
     def build(self, answer: int | None = None) -> Program:
         """The program computing node ``answer`` (default: the last one), unused steps dropped."""
         root = len(self.steps) - 1 if answer is None else answer

@@ -6,15 +6,17 @@ dropped) a question is an optional **viewpoint** ("viewing T from V, ...", "look
 ...", "if you stand at V and look at T, ...", "from V looking at T, ...", "..., when viewing T
 from V", or "what is left of T when seen from V"), needed by left and right, and one
 **sentence**. Forms no operator answers are refused first, each with what to ask instead
-(negations, measurements, "is A closer to C than B", equal sizes or numbers, "every room").
+(negations, measurements, equal sizes, "are there more X or Y", "every room").
 The sentences are tried in this order:
 
 1. which-of-two comparisons: "which is closer to C, A or B", "which of A and B is larger",
-   "is A or B farther from C", "between A and B, which is more to the left";
+   "is A or B farther from C", "between A and B, which is more to the left"; and yes/no ones:
+   "is A closer to C than B" (EQUAL(RELATION_MORE[close](A, B, C), A)), "is A farther from C
+   than from D";
 2. size comparisons: "is A larger / smaller than B";
 3. count comparisons: "are there more / fewer X than Y", "... X in the room with Z than in the
    other rooms", "... X in the kitchen than in the bedroom", "is the number of X greater than
-   the number of Y", "do X outnumber Y";
+   the number of Y", "do X outnumber Y", "are there as many X as Y" (EQUAL);
 4. room questions: "how many rooms are there" (FILTER_ROOM[room,type]: every room), "how many
    rooms have (no) X", "how many rooms have both X and Y", "in how many
    rooms is there X", "is there a room with X", "what type of room is X in", "is there a kitchen";
@@ -105,6 +107,31 @@ def _which_of_two(s: str, c: ParseContext) -> Program | None:
     return None
 
 
+_DISTANCE_COMP = {p: r for p, r in _COMP.items() if r in ("close", "far", "left", "right")}
+_DISTANCE_COMP_RE = alternation(_DISTANCE_COMP)
+_THE = r"(?:the|a|an|this|that) "
+
+
+def _distance_yes_no(s: str, c: ParseContext) -> Program | None:
+    """ "is A closer to C than B" -> EQUAL(RELATION_MORE[close](A, B, C), A); "is A closer to
+    C than to D" -> EQUAL(RELATION_MORE[close](C, D, A), C); left / right under a viewpoint."""
+    m = re.match(rf"^(?:is|are) (?P<a>{_THE}.+?) (?P<cmp>{_DISTANCE_COMP_RE})(?P<anc>(?: .+?)?) "
+                 rf"than (?P<to>to |from )?(?P<b>{_THE}.+?)(?: is| are| does)?$", s)
+    if not m:
+        return None
+    rel = _DISTANCE_COMP[m.group("cmp")]
+    a = obj(c, parse_np(m.group("a"), c.q))
+    if m.group("to"):  # two anchors for one object: which of C and D is closer to A
+        anc = re.sub(r"^(?:to|from|away from) ", "", m.group("anc").strip())
+        if not anc or rel in ("left", "right"):
+            raise ParseError(c.q, "distances are compared as 'Which is closer to the sofa, the "
+                                  "tv or the lamp?'")
+        first, second = obj(c, parse_np(anc, c.q)), obj(c, parse_np(m.group("b"), c.q))
+        return _answer(c, c.b.equal(c.b.more(rel, first, second, (a,)), first))
+    b = obj(c, parse_np(m.group("b"), c.q))
+    return _answer(c, c.b.equal(c.b.more(rel, a, b, anchors_for(c, rel, m.group("anc"))), a))
+
+
 # 2. object sizes -------------------------------------------------------------------------------
 
 def _size_compare(s: str, c: ParseContext) -> Program | None:
@@ -157,15 +184,28 @@ def _count_compare(s: str, c: ParseContext) -> Program | None:
         second = parse_np(f"{a} in {re.sub(r'^in ', '', m.group('r2'))}", c.q)
         x, y = c.b.count(objects(c, first)), c.b.count(objects(c, second))
         return _answer(c, (c.b.larger if _MORE[m.group("cmp")] else c.b.smaller)(x, y))
-    for p in pats:
+    for p in pats + _EQUAL_COUNTS:
         m = re.match(p, s)
         if m:
             first = parse_np(m.group("a"), c.q)
             second = _other_np(first, m.group("b"), c)
-            larger = _MORE.get(m.group("cmp"), True)
             x, y = c.b.count(objects(c, first)), c.b.count(objects(c, second))
+            if p in _EQUAL_COUNTS:
+                return _answer(c, c.b.equal(x, y))
+            larger = _MORE.get(m.group("cmp"), True)
             return _answer(c, (c.b.larger if larger else c.b.smaller)(x, y))
     return None
+
+
+_EQUAL_COUNTS = (
+    r"^(?:are there|do you see|can you see|is there|do we have) as many (?P<a>.+?) "
+    r"as (?P<b>.+?)(?: are| do| there are)?$",
+    r"^is the (?:number|count|amount|total) of (?P<a>.+?) (?:equal to|the same as) "
+    r"(?:that of )?(?P<b>.+)$",
+    r"^(?:are there|is there|do we have) (?:the same number|an equal number|equally many) "
+    r"(?:of )?(?P<a>.+?) and (?P<b>.+)$",
+)
+"""Count equalities ("are there as many X as Y"): EQUAL(COUNT(X), COUNT(Y))."""
 
 
 # 4. rooms ---------------------------------------------------------------------------------------
@@ -425,8 +465,6 @@ def _exist(s: str, c: ParseContext) -> Program | None:
 
 # 0. forms no operator answers, each refused with what can be asked instead ---------------------
 
-_DISTANCES = "|".join(re.escape(p) for r in ("close", "far", "left", "right")
-                      for p in COMPARATIVE_PHRASES[r])
 _REFUSALS: tuple[tuple[re.Pattern, str], ...] = tuple((re.compile(p), why) for p, why in (
     (r"^(?:is|are|does|do|has|have|can|could) not\b|^(?:is|are) there not\b",
      "negations are not understood; ask 'Is there a chair?' or 'How many rooms have no "
@@ -435,15 +473,9 @@ _REFUSALS: tuple[tuple[re.Pattern, str], ...] = tuple((re.compile(p), why) for p
      r"^what size\b|\bhow much space\b|\bdimensions?\b",
      "sizes and distances are compared, not measured: ask 'Is the lamp larger than the bed?' "
      "or 'Which is closer to the bed, the lamp or the chair?'"),
-    (rf"^(?:is|are) .+ (?:{_DISTANCES}) .*\bthan\b",
-     "distances are compared as 'Which is closer to the sofa, the tv or the lamp?'"),
     (r"\bas (?:big|large|small|tall|wide|long) as\b|\bthe same size\b",
      "sizes are compared as larger / smaller ('Is the plant larger than the chair?'); equal "
      "sizes cannot be asked"),
-    (r"\bas (?:many|much|few) .+ as\b|\bthe same (?:number|amount|count)\b|\bequal (?:to|in)\b"
-     r"|\bequally many\b",
-     "numbers of objects are asked as 'How many chairs are there?' or 'Are there more chairs "
-     "than tables?'; equal numbers cannot be asked"),
     (r"^(?:are there|is there|do you see|can you see) (?:more|fewer|less) (?!.* than ).+ or .+$",
      "counts are compared as 'Are there more chairs than tables?'"),
     (r"\b(?:every|each|all(?: the)?) rooms?\b",
@@ -454,15 +486,15 @@ _REFUSALS: tuple[tuple[re.Pattern, str], ...] = tuple((re.compile(p), why) for p
 
 def _refuse_unsupported(s: str, c: ParseContext) -> None:
     """Raise a :class:`ParseError` saying what to ask instead when ``s`` (normalised) has a
-    form no operator answers: a negation, a measurement, a yes/no distance comparison, an
-    equality, a choice between two counts, a statement about every room."""
+    form no operator answers: a negation, a measurement, equal sizes, a choice between two
+    counts, a statement about every room."""
     for pattern, why in _REFUSALS:
         if pattern.search(s):
             raise ParseError(c.q, why)
 
 
 _SENTENCES: tuple[Callable[[str, ParseContext], "Program | None"], ...] = (
-    _which_of_two, _count_compare, _size_compare, _rooms_sentence, _superlative, _count,
+    _which_of_two, _distance_yes_no, _count_compare, _size_compare, _rooms_sentence, _superlative, _count,
     _support_query, _query, _exist)
 
 

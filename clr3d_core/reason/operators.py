@@ -201,7 +201,7 @@ def _relation_more(ctx, inputs, args):
     a, b, anchors = inputs[0], inputs[1], inputs[2:]
     if a == b:
         raise ctx.error(f"RELATION_MORE[{args[0]}] compares an object with itself")
-    return Output(ctx.most(args[0], (a, b), anchors))
+    return Output(ctx.most(args[0], (a, b), anchors), (a, b, *anchors))
 
 
 def _relation_most(ctx, inputs, args):
@@ -220,6 +220,10 @@ def _compare(sign: int):
             return Output(sign * da > 0, (a, b))
         return Output(sign * (a - b) > 0)
     return fn
+
+
+def _equal(ctx, inputs, args):
+    return Output(inputs[0] == inputs[1])
 
 
 def _same(types: tuple[str, ...]):
@@ -273,5 +277,10 @@ for _op in (
     Operator("SMALLER_THAN", (), lambda a: [("number", "number"), ("object", "object")], "bool",
              _compare(-1), "Whether the first number is smaller, or the first instance smaller "
              "(by box size), than the second."),
+    Operator("EQUAL", (), lambda a: [("number", "number"), ("object", "object")], "bool",
+             _equal, "Whether two numbers are equal, or two steps give the same instance (not "
+             "one of the paper's operators): 'are there as many chairs as tables', and 'is the "
+             "tv closer to the sofa than the lamp' as EQUAL(RELATION_MORE[close](tv, lamp, "
+             "sofa), tv)."),
 ):
     register_operator(_op)

@@ -139,14 +139,42 @@ def load_parser(path: str | Path | None = None) -> Seq2SeqParser:
         tokens = tuple(meta["output_tokens"])
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"parser config is incomplete or malformed ({exc})", meta_path) from None
-    if tokens != STRUCTURAL_TOKENS:
-        raise InputError("these parser weights were trained for another set of operators or "
-                         "relations (output tokens differ); retrain with 'clr3d train parser'",
-                         meta_path)
     parser = Seq2SeqParser(cfg, vocab, meta=meta)
-    load_state(parser.net, state, path)
+    load_state(parser.net, onto_current_tokens(state, tokens, meta_path), path)
     parser.net.eval()
     return parser
+
+
+def onto_current_tokens(state: dict, tokens: tuple[str, ...], meta_path: Path) -> dict:
+    """The state dict of weights trained with output tokens ``tokens``, laid onto
+    :data:`STRUCTURAL_TOKENS` by name (the token-indexed rows of ``tgt_embed`` and ``vocab``).
+
+    Tokens added since the weights were trained (a new operator such as EQUAL) get a zero
+    embedding and a vocabulary bias of -1e4, so these weights never produce them. A token of
+    the weights that the code no longer has is an :class:`InputError` naming ``meta_path``.
+    """
+    import torch
+
+    from .seq2seq_model import TOKEN_ID
+
+    if tokens == STRUCTURAL_TOKENS:
+        return state
+    gone = [t for t in tokens if t not in TOKEN_ID]
+    if gone:
+        raise InputError(f"these parser weights were trained for operators or relations this "
+                         f"version does not have ({', '.join(gone)}); retrain with 'clr3d "
+                         f"train parser'", meta_path)
+    rows = torch.tensor([TOKEN_ID[t] for t in tokens])
+    out = dict(state)
+    for key, fill in (("tgt_embed.weight", 0.0), ("vocab.weight", 0.0), ("vocab.bias", -1e4)):
+        if key not in state or state[key].shape[0] != len(tokens):
+            raise InputError(f"parser weights: {key} does not have one row per output token",
+                             meta_path)
+        old = state[key]
+        new = torch.full((len(STRUCTURAL_TOKENS), *old.shape[1:]), fill, dtype=old.dtype)
+        new[rows] = old
+        out[key] = new
+    return out
 
 
 @functools.lru_cache(maxsize=1)
