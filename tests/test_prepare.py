@@ -133,6 +133,25 @@ def test_ask_command_bad_question_exits_2_with_examples(prepared, capsys):
     assert rc == 2 and "look like" in out.err
 
 
+def test_ask_command_reads_a_questions_file_and_answers_past_a_bad_one(prepared, capsys,
+                                                                      tmp_path):
+    questions = tmp_path / "q.txt"
+    questions.write_text("# the room\nHow many chairs are there?\n\nWhy?\nIs there a sofa?\n")
+    rc, out = _run(capsys, "ask", str(prepared.root), "--file", str(questions), "--features",
+                   "semantic", "--json")
+    assert rc == 0
+    answers = json.loads(out.out)["answers"]
+    assert [a["answer"] for a in answers] == ["2", "unknown", "yes"]
+    assert answers[1]["program"] is None and answers[1]["error"].startswith("not understood")
+    rc, out = _run(capsys, "ask", str(prepared.root), "--file", str(tmp_path / "none.txt"),
+                   "--features", "semantic")
+    assert rc == 2 and "none.txt: questions file not found" in out.err
+    questions.write_text("# nothing to ask\n")
+    rc, out = _run(capsys, "ask", str(prepared.root), "--file", str(questions), "--features",
+                   "semantic")
+    assert rc == 2 and "no question" in out.err
+
+
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
     out = tmp_path_factory.mktemp("gen") / "scene"

@@ -3,6 +3,12 @@
 The scene is prepared first when it has no current prepared result (see ``clr3d prepare``).
 ``--json`` gives, per question, ``answer``, ``program``, ``highlight`` (instance ids), ``rooms``,
 ``trace`` and ``ms`` (parse + execute, milliseconds).
+
+Questions come from the command line and from ``--file`` (one per line; ``-`` reads standard
+input; blank lines and lines starting with ``#`` are skipped). One question the parser cannot
+read is a bad-input error (exit code 2, with examples of what can be asked); among several,
+such a question is answered ``unknown`` with the reason in ``error`` (``program`` null) and the
+others are still answered.
 """
 
 from __future__ import annotations
@@ -19,8 +25,13 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     from ..reason.relations import relation_backends
 
     p.add_argument("scene", help="the scene folder")
-    p.add_argument("questions", nargs="+", metavar="QUESTION",
+    p.add_argument("questions", nargs="*", metavar="QUESTION",
                    help="questions, e.g. 'How many chairs are there?'")
+    p.add_argument("--file", metavar="FILE",
+                   help="also ask the questions of this text file, one per line ('-': standard "
+                        "input; blank lines and lines starting with '#' are skipped); among "
+                        "several questions, one that cannot be parsed is answered 'unknown' "
+                        "with the reason and the others are still answered")
     p.add_argument("--parser", default="grammar", choices=tuple(parsers()),
                    help="question parser (default grammar)")
     p.add_argument("--relations", default="geometric", choices=tuple(relation_backends()),
@@ -28,13 +39,51 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_prepare_options(p)
 
 
+def read_questions(path: str) -> list[str]:
+    """The questions of a text file (``-``: standard input), one per line, without blank lines
+    and ``#`` comments; an unreadable file is an :class:`InputError` naming it."""
+    import sys
+    from pathlib import Path
+
+    from ..errors import InputError
+
+    if path == "-":
+        text = sys.stdin.read()
+    else:
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise InputError("questions file not found", path) from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"cannot read the questions file ({exc})", path) from None
+    return [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+
+
+def _not_understood(question: str, exc: Exception) -> dict[str, Any]:
+    return {"question": question, "answer": "unknown", "program": None, "program_text": None,
+            "highlight": [], "rooms": [], "trace": [], "ms": 0.0,
+            "error": f"not understood: {getattr(exc, 'why', exc)}", "presumed": [],
+            "unnamed": []}
+
+
 def _run(args: argparse.Namespace) -> dict[str, Any]:
+    from ..errors import InputError
     from ..prepare import PreparedView, ask
 
+    questions = list(args.questions) + (read_questions(args.file) if args.file else [])
+    if not questions:
+        raise InputError("no question: give one or more QUESTION arguments or --file FILE"
+                         + (f" ({args.file} has none)" if args.file else ""))
     prepared = prepared_from_args(args)
     view = PreparedView(prepared)
-    answers = [ask(prepared, q, args.parser, args.relations, view=view).to_dict()
-               for q in args.questions]
+    answers = []
+    for q in questions:
+        try:
+            answers.append(ask(prepared, q, args.parser, args.relations, view=view).to_dict())
+        except InputError as exc:
+            if len(questions) == 1:
+                raise
+            answers.append(_not_understood(q, exc))
     labels = {i.id: i.label for i in prepared.instances}
     for a in answers:
         a["highlight_labels"] = [labels[i] for i in a["highlight"] if i in labels]
@@ -60,7 +109,8 @@ def _describe(r: dict[str, Any]) -> str:
         for word in a["unnamed"]:
             lines.append(f"   ({word!r} is no concept CLR3D knows, nor another word for one: "
                          f"nothing matches it)")
-        lines.append(f"   program: {a['program_text']}  ({a['ms']:.1f} ms)")
+        if a["program_text"] is not None:
+            lines.append(f"   program: {a['program_text']}  ({a['ms']:.1f} ms)")
     return "\n".join(lines)
 
 
