@@ -113,8 +113,9 @@ _THE = r"(?:the|a|an|this|that) "
 
 
 def _distance_yes_no(s: str, c: ParseContext) -> Program | None:
-    """ "is A closer to C than B" -> EQUAL(RELATION_MORE[close](A, B, C), A); "is A closer to
-    C than to D" -> EQUAL(RELATION_MORE[close](C, D, A), C); left / right under a viewpoint."""
+    """Yes/no distance comparisons: "is A closer to C than B" -> EQUAL(RELATION_MORE[close](A,
+    B, C), A); "is A closer to C than to D" -> EQUAL(RELATION_MORE[close](C, D, A), C); "more to
+    the left than B" under a viewpoint."""
     m = re.match(rf"^(?:is|are) (?P<a>{_THE}.+?) (?P<cmp>{_DISTANCE_COMP_RE})(?P<anc>(?: .+?)?) "
                  rf"than (?P<to>to |from )?(?P<b>{_THE}.+?)(?: is| are| does)?$", s)
     if not m:
