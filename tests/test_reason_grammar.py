@@ -165,8 +165,17 @@ THE = "GET_INSTANCE(FILTER[{}]())".format
     ("Are there as many chairs in the kitchen as in the bedroom?",
      "EQUAL(COUNT(FILTER[chair](GET_ROOM_INSTANCE(FILTER_ROOM[kitchen,type]()))), "
      "COUNT(FILTER[chair](GET_ROOM_INSTANCE(FILTER_ROOM[bedroom,type]()))))"),
+    ("How many rooms have neither a bed nor a sofa?",
+     "COUNT_ROOM(FILTER_ROOM[sofa,lacks](FILTER_ROOM[bed,lacks]()))"),
+    # a room inside a description is the object's room, not an object it is inside
+    ("Is the lamp in the bedroom on the nightstand?",
+     "EXIST_RELATION[on_top_of](FILTER[lamp](GET_ROOM_INSTANCE(FILTER_ROOM[bedroom,type]())), "
+     "GET_INSTANCE(FILTER[nightstand]()))"),
+    ("How many cups in the kitchen are on the table?",
+     "COUNT_RELATION[on_top_of](FILTER[cup](GET_ROOM_INSTANCE(FILTER_ROOM[kitchen,type]())), "
+     "GET_INSTANCE(FILTER[table]()))"),
 ])
-def test_yes_no_comparisons_and_equal_counts(question, program):
+def test_yes_no_comparisons_equal_counts_and_rooms_in_descriptions(question, program):
     assert parse(question).same_as(Program.from_text(program)), parse(question)
 
 
@@ -217,6 +226,7 @@ def test_viewpoint_wordings(question):
     ("Is there a chair in every room?", "questions about every room"),
     ("Do all rooms have a lamp?", "questions about every room"),
     ("How many cups are on tables?", "'cups on tables' is not the name of an object"),
+    ("How many rooms have large beds?", "rooms are told apart by the kinds of object"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     with pytest.raises(ParseError) as err:

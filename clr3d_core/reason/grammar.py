@@ -212,15 +212,23 @@ _EQUAL_COUNTS = (
 # 4. rooms ---------------------------------------------------------------------------------------
 
 def _concept(text: str, c: ParseContext) -> str:
+    """The one kind of object a room has ("a bed"), read with :func:`parse_np`'s checks."""
     t = re.sub(r"^(?:a|an|any|some|the|at least one|one or more) ", "", text.strip())
     t = re.sub(r" (?:in it|in them|inside|in there|present)$", "", t)
     if not t or t in GENERIC_NOUNS:
         raise ParseError(c.q, "say which kind of object")
-    return singularize(t)
+    np = parse_np(t, c.q)
+    if np.concept is None or (np.size, np.room, np.relation, np.view) != (None,) * 4:
+        raise ParseError(c.q, "rooms are told apart by the kinds of object they have: 'How "
+                              "many rooms have beds?', 'Is there a room with a sofa and a tv?'")
+    return np.concept
 
 
 def _has_list(text: str, c: ParseContext) -> list[tuple[str, str]]:
-    """"both a bed and a tv" / "no beds" -> [(concept, mode)]."""
+    """"both a bed and a tv" / "no beds" / "neither a bed nor a tv" -> [(concept, mode)]."""
+    m = re.match(r"^neither (.+?) nor (.+)$", text)
+    if m:
+        return [(_concept(m.group(1), c), "lacks"), (_concept(m.group(2), c), "lacks")]
     t = re.sub(r"^both ", "", text)
     mode = "has"
     m = re.match(r"^(?:no|not any|not a|not an|zero|none of the) (.+)$", t)

@@ -224,7 +224,11 @@ def _modifier_at(rest: str, q: str) -> tuple[str, object] | None:
             return ("view", side)
     for p, rel in _REL_BY_PHRASE:
         if rest.startswith(p + " ") and rest[len(p) + 1:].startswith(_ANCHOR_DET):
-            return ("relation", (rel, (parse_np(rest[len(p) + 1:], q),)))
+            anchor = parse_np(rest[len(p) + 1:], q)
+            room = room_type_of(anchor.concept) if anchor.concept and rel == "inside" else None
+            if room is not None:  # "the lamp in the bedroom on the nightstand"
+                return ("room_type_and", (room, anchor))
+            return ("relation", (rel, (anchor,)))
     return None
 
 
@@ -300,6 +304,11 @@ def parse_np(text: str, q: str) -> NP:
             np.room = ("has", value)
         elif kind == "room_type":
             np.room = ("type", value)
+        elif kind == "room_type_and":  # the room's own modifiers are the object's
+            room, rest = value
+            if rest.room is not None or rest.size is not None:
+                raise ParseError(q, f"'{' '.join(words[head_end:])}' says two places at once")
+            np.room, np.relation, np.view = ("type", room), rest.relation, rest.view
         elif kind == "other_rooms":
             np.room = ("other", None)
         elif kind == "relation":
