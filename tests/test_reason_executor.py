@@ -271,6 +271,8 @@ def test_a_description_within_a_room_leaves_the_other_rooms_alike_free():
     ("Is the plant farther from the sofa than the bookshelf?", "yes", (1, 6, 9)),
     ("Are there as many cups as lamps?", "yes", (4, 5, 14, 17)),
     ("Is the number of beds equal to the number of lamps?", "no", (5, 16, 17)),
+    ("Are there more rooms with chairs than rooms with beds?", "yes", ()),
+    ("Are there as many rooms with lamps as rooms with cups?", "yes", ()),
 ])
 def test_parsed_questions_answer_on_the_scene_graph(view, question, answer, highlight):
     from clr3d_core.reason.grammar import parse

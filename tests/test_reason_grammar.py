@@ -165,6 +165,10 @@ THE = "GET_INSTANCE(FILTER[{}]())".format
     ("Are there as many chairs in the kitchen as in the bedroom?",
      "EQUAL(COUNT(FILTER[chair](GET_ROOM_INSTANCE(FILTER_ROOM[kitchen,type]()))), "
      "COUNT(FILTER[chair](GET_ROOM_INSTANCE(FILTER_ROOM[bedroom,type]()))))"),
+    ("Are there more rooms with chairs than with beds?",
+     "LARGER_THAN(COUNT_ROOM(FILTER_ROOM[chair,has]()), COUNT_ROOM(FILTER_ROOM[bed,has]()))"),
+    ("Are there as many rooms with lamps as rooms with plants?",
+     "EQUAL(COUNT_ROOM(FILTER_ROOM[lamp,has]()), COUNT_ROOM(FILTER_ROOM[plant,has]()))"),
     ("How many rooms have neither a bed nor a sofa?",
      "COUNT_ROOM(FILTER_ROOM[sofa,lacks](FILTER_ROOM[bed,lacks]()))"),
     # a room inside a description is the object's room, not an object it is inside

@@ -16,7 +16,8 @@ The sentences are tried in this order:
 2. size comparisons: "is A larger / smaller than B";
 3. count comparisons: "are there more / fewer X than Y", "... X in the room with Z than in the
    other rooms", "... X in the kitchen than in the bedroom", "is the number of X greater than
-   the number of Y", "do X outnumber Y", "are there as many X as Y" (EQUAL);
+   the number of Y", "do X outnumber Y", "are there as many X as Y" (EQUAL), "are there more
+   rooms with X than with Y";
 4. room questions: "how many rooms are there" (FILTER_ROOM[room,type]: every room), "how many
    rooms have (no) X", "how many rooms have both X and Y", "in how many
    rooms is there X", "is there a room with X", "what type of room is X in", "is there a kitchen";
@@ -166,7 +167,18 @@ def _other_np(first: NP, text: str, c: ParseContext) -> NP:
     return parse_np(t, c.q)
 
 
+_ROOMS_WITH = r"(?:with|that have|which have|having|containing|that contain)"
+
+
 def _count_compare(s: str, c: ParseContext) -> Program | None:
+    m = re.match(rf"^are there (?P<cmp>more|fewer|less|as many) rooms {_ROOMS_WITH} (?P<a>.+?) "
+                 rf"(?:than|as) (?:(?:rooms|those|ones) )?(?:{_ROOMS_WITH} )?(?P<b>.+)$", s)
+    if m:  # "are there more rooms with beds than with sofas"
+        x, y = (c.b.count_rooms(_rooms_having(m.group(k), c)) for k in ("a", "b"))
+        cmp = m.group("cmp")
+        if cmp == "as many":
+            return _answer(c, c.b.equal(x, y))
+        return _answer(c, (c.b.larger if _MORE[cmp] else c.b.smaller)(x, y))
     pats = (
         r"^(?:are there|do you see|can you see|is there|does the (?:scene|house|room) "
         r"(?:have|contain)|do we have|are|does it have|have we got|can you find) "
@@ -238,6 +250,16 @@ def _has_list(text: str, c: ParseContext) -> list[tuple[str, str]]:
     return [(_concept(p, c), mode) for p in parts]
 
 
+def _rooms_having(text: str, c: ParseContext, within: int | None = None,
+                  lacking: bool = False) -> int:
+    """The rooms (of ``within``, or all) that have what ``text`` lists ("a bed and a tv", "no
+    sofa"; every item lacked with ``lacking``)."""
+    node = within
+    for concept, mode in _has_list(text, c):
+        node = c.b.rooms(concept, "lacks" if lacking else mode, within=node)
+    return node
+
+
 def _rooms_sentence(s: str, c: ParseContext) -> Program | None:
     if re.match(r"^(?:how many|what number of|what is the number of|the number of|count the|"
                 r"count)(?: of the)? rooms(?: are there| does the (?:house|scene) have| do you "
@@ -258,13 +280,7 @@ def _rooms_sentence(s: str, c: ParseContext) -> Program | None:
     else:
         neg = m.group("neg")
     if m is not None:
-        items = _has_list(m.group("a"), c)
-        if neg:
-            items = [(k, "lacks") for k, _ in items]
-        node = None
-        for concept, mode in items:
-            node = c.b.rooms(concept, mode, within=node)
-        return _answer(c, c.b.count_rooms(node))
+        return _answer(c, c.b.count_rooms(_rooms_having(m.group("a"), c, lacking=bool(neg))))
     m = re.match(r"^(?:is there|are there|does the house have|do you see|is there any|does "
                  r"the scene have|can you find) (?:a |an |any )?(?P<room>.+?) (?:with|that has|"
                  r"that have|containing|which has|that contains|where there is|where there are|"
@@ -274,9 +290,7 @@ def _rooms_sentence(s: str, c: ParseContext) -> Program | None:
     if any_room or rt is not None:
         # "is there a room with X", "is there a bedroom with a tv"
         node = c.b.rooms(rt, "type") if rt is not None else None
-        for concept, mode in _has_list(m.group("a"), c):
-            node = c.b.rooms(concept, mode, within=node)
-        return _answer(c, c.b.exist_rooms(node))
+        return _answer(c, c.b.exist_rooms(_rooms_having(m.group("a"), c, node)))
     pats = (r"^(?:what|which) (?:type of |kind of |sort of )?room (?:is|are) (?P<a>.+?) (?:in|"
             r"located in|placed in|found in|standing in|kept in)$",
             r"^(?:what|which) (?:type of |kind of |sort of )?room (?:has|contains|holds|"
