@@ -113,6 +113,12 @@ def test_counting_rooms_of_a_type():
     ("What is the largest plant in the kitchen?",
      "QUERY[category](RELATION_MOST[large](FILTER[plant](GET_ROOM_INSTANCE("
      "FILTER_ROOM[kitchen,type]()))))"),
+    ("Which of the chairs is the largest?",
+     "QUERY[category](RELATION_MOST[large](FILTER[chair]()))"),
+    ("Which is the smallest of the plants?",
+     "QUERY[category](RELATION_MOST[small](FILTER[plant]()))"),
+    ("How many chairs are around the table?",
+     "COUNT_RELATION[close](FILTER[chair](), GET_INSTANCE(FILTER[table]()))"),
     ("Viewing the tv from the sofa, which chair is the leftmost?",
      "QUERY[category](RELATION_MOST[left](FILTER[chair](), GET_INSTANCE(FILTER[tv]()), "
      "GET_INSTANCE(FILTER[sofa]())))"),
@@ -231,6 +237,9 @@ def test_viewpoint_wordings(question):
     ("Do all rooms have a lamp?", "questions about every room"),
     ("How many cups are on tables?", "'cups on tables' is not the name of an object"),
     ("How many rooms have large beds?", "rooms are told apart by the kinds of object"),
+    ("What is the second largest object?", "only the first is asked"),
+    ("What is in front of the sofa?", "the relations CLR3D knows are on top of"),
+    ("Is there a rug behind the sofa?", "the relations CLR3D knows are on top of"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     with pytest.raises(ParseError) as err:

@@ -22,7 +22,8 @@ The sentences are tried in this order:
    rooms have (no) X", "how many rooms have both X and Y", "in how many
    rooms is there X", "is there a room with X", "what type of room is X in", "is there a kitchen";
 5. superlatives: "what is the closest object to X", "which object is farthest from X", "what is
-   the largest object (in the kitchen)", "what is the leftmost object";
+   the largest object (in the kitchen)", "what is the leftmost object", "which of the chairs is
+   the largest", "which is the largest of the chairs";
 6. queries: "what is on top of X", "what is the object inside X", "what is X (standing) on"
    (of the objects below X, the closest to it);
 7. counts: "how many X (are) REL Y", "how many X does the kitchen have";
@@ -93,7 +94,7 @@ def _which_of_two(s: str, c: ParseContext) -> Program | None:
         rf"(?:, )?(?P<a>.+?) (?:and|or) (?P<b>.+?) (?:, )?(?:is|lies|sits|stands|appears) "
         rf"(?:the )?(?P<cmp>{_COMP_RE})(?P<anc>(?: .+)?)$",
         rf"^is (?P<a>.+?) or (?P<b>.+?) (?P<cmp>{_COMP_RE})(?P<anc>(?: .+)?)$",
-        rf"^between (?P<a>.+?) and (?P<b>.+?) , (?:which|what) {_GEN}?is (?:the )?"
+        rf"^(?:between|of|among) (?P<a>.+?) and (?P<b>.+?) , (?:which|what) {_GEN}?is (?:the )?"
         rf"(?P<cmp>{_COMP_RE})(?P<anc>(?: .+)?)$",
         rf"^(?P<a>(?:the|a) .+?) or (?P<b>(?:the|a) .+?) , (?:which|what) {_GEN}?is (?:the )?"
         rf"(?P<cmp>{_COMP_RE})(?P<anc>(?: .+)?)$",
@@ -311,6 +312,10 @@ def _rooms_sentence(s: str, c: ParseContext) -> Program | None:
 # 5. superlatives ---------------------------------------------------------------------------------
 
 def _superlative(s: str, c: ParseContext) -> Program | None:
+    of = re.match(r"^(?:which|what) (?:one )?(?:of|among) (?:the |all the |these |those )"
+                  r"(?P<kind>[a-z][a-z ]*?) (?P<rest>(?:is|are) .+)$", s)
+    if of and not re.search(r" (?:and|or) ", of.group("kind")):
+        s = f"which {of.group('kind')} {of.group('rest')}"  # "which of the chairs is ..."
     m = re.match(r"^(?:what|which|name|identify|tell me)(?: object| thing| item| one)?"
                  r"(?: is| are| lies| sits| stands)? (?P<rest>.+)$", s)
     if not m:
@@ -333,6 +338,10 @@ def _superlative(s: str, c: ParseContext) -> Program | None:
     # the kind the superlative picks among: "which chair is closest to the table", "the
     # farthest chair from the dresser", "the largest plant in the kitchen"
     kind = None
+    om = re.match(r"^(?:of|among) (?:the |all the |these |those )(?P<kind>[a-z][a-z ]*)$", after)
+    if om and before in ("", "the", "object", "thing", "item", "one") and \
+            rel in ("large", "small", "left", "right"):  # "which is the largest of the chairs"
+        before, after = om.group("kind"), ""
     if before not in ("", "the", "object", "thing", "item", "one"):
         kind = before
     elif not after.startswith(("the ", "a ", "an ", "this ", "that ")):
@@ -499,6 +508,15 @@ _REFUSALS: tuple[tuple[re.Pattern, str], ...] = tuple((re.compile(p), why) for p
     (r"\bas (?:big|large|small|tall|wide|long) as\b|\bthe same size\b",
      "sizes are compared as larger / smaller ('Is the plant larger than the chair?'); equal "
      "sizes cannot be asked"),
+    (r"\b(?:second|third|fourth|fifth|2nd|3rd|4th|5th|next) (?:largest|biggest|smallest|closest|"
+     r"nearest|farthest|furthest|leftmost|rightmost)\b",
+     "only the first is asked ('What is the largest object?', 'Which chair is closest to the "
+     "table?'), not the second or third"),
+    (r"\b(?:in front of|behind|opposite|across from|on either side of|at the foot of|at the end "
+     r"of|at the back of|to the side of)\b",
+     "the relations CLR3D knows are on top of, inside, above, below, close to, far from, "
+     "between, larger / smaller, and left / right under a viewpoint ('Viewing the tv from the "
+     "sofa, what is on the left?')"),
     (r"^(?:are there|is there|do you see|can you see) (?:more|fewer|less) (?!.* than ).+ or .+$",
      "counts are compared as 'Are there more chairs than tables?'"),
     (r"\b(?:every|each|all(?: the)?) rooms?\b",
