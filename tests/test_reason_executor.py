@@ -271,6 +271,9 @@ def test_a_description_within_a_room_leaves_the_other_rooms_alike_free():
     ("Is the plant farther from the sofa than the bookshelf?", "yes", (1, 6, 9)),
     ("Are there as many cups as lamps?", "yes", (4, 5, 14, 17)),
     ("Is the number of beds equal to the number of lamps?", "no", (5, 16, 17)),
+    ("Is the largest object a bed?", "yes", (16,)),
+    ("Is the largest object in the kitchen a refrigerator?", "no", (10, 15)),
+    ("Is the coffee table the closest object to the sofa?", "yes", (3,)),
     ("Are there more rooms with chairs than rooms with beds?", "yes", ()),
     ("Are there as many rooms with lamps as rooms with cups?", "yes", ()),
 ])

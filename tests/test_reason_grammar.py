@@ -175,6 +175,14 @@ THE = "GET_INSTANCE(FILTER[{}]())".format
      "LARGER_THAN(COUNT_ROOM(FILTER_ROOM[chair,has]()), COUNT_ROOM(FILTER_ROOM[bed,has]()))"),
     ("Are there as many rooms with lamps as rooms with plants?",
      "EQUAL(COUNT_ROOM(FILTER_ROOM[lamp,has]()), COUNT_ROOM(FILTER_ROOM[plant,has]()))"),
+    ("Is the largest object in the bedroom the bed?",
+     "EQUAL(RELATION_MOST[large](GET_ROOM_INSTANCE(FILTER_ROOM[bedroom,type]())), "
+     f"{THE('bed')})"),
+    ("Is the tv the closest object to the sofa?",
+     f"EQUAL(RELATION_MOST[close]({THE('sofa')}), {THE('tv')})"),
+    # "a bed": the largest object is a bed exactly when it is the largest bed
+    ("Is the biggest object a bed?",
+     "EQUAL(RELATION_MOST[large](), RELATION_MOST[large](FILTER[bed]()))"),
     ("How many rooms have neither a bed nor a sofa?",
      "COUNT_ROOM(FILTER_ROOM[sofa,lacks](FILTER_ROOM[bed,lacks]()))"),
     # a room inside a description is the object's room, not an object it is inside

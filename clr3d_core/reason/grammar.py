@@ -21,7 +21,8 @@ The sentences are tried in this order:
 4. room questions: "how many rooms are there" (FILTER_ROOM[room,type]: every room), "how many
    rooms have (no) X", "how many rooms have both X and Y", "in how many
    rooms is there X", "is there a room with X", "what type of room is X in", "is there a kitchen";
-5. superlatives: "what is the closest object to X", "which object is farthest from X", "what is
+5. superlatives: "is the largest object a bed" / "is the tv the closest object to the sofa"
+   (EQUAL), "what is the closest object to X", "which object is farthest from X", "what is
    the largest object (in the kitchen)", "what is the leftmost object", "which of the chairs is
    the largest", "which is the largest of the chairs";
 6. queries: "what is on top of X", "what is the object inside X", "what is X (standing) on"
@@ -46,6 +47,7 @@ from .operators import ANY_ROOM
 from .phrases import (NP, WHOLE_SCENE_NOUNS, ParseContext, ParseError, alternation, anchors_for,
                       normalize, obj, objects, parse_np, room_type_of, strip_suffixes)
 from .program import Program, ProgramError
+from .relations import RELATIONS
 
 _COMP = {p: r for r, ps in COMPARATIVE_PHRASES.items() for p in ps}
 _SUP = {p: r for r, ps in SUPERLATIVE_PHRASES.items() for p in ps}
@@ -371,6 +373,45 @@ def _superlative(s: str, c: ParseContext) -> Program | None:
     return _answer(c, c.b.query(c.b.most(rel, anchors, within)))
 
 
+def _superlative_identity(s: str, c: ParseContext) -> Program | None:
+    """Yes/no superlatives: "is the largest object the bed" -> EQUAL(RELATION_MOST[large](),
+    GET_INSTANCE(FILTER[bed]())); "is the tv the closest object to the sofa"; "is the largest
+    object a bed" -> EQUAL(RELATION_MOST[large](), RELATION_MOST[large](FILTER[bed]())) (the
+    largest object is a bed exactly when it is the largest bed)."""
+    m = re.match(r"^(?:is|are) (?P<body>.+)$", s)
+    if not m or not re.search(rf"\b(?:{_SUP_RE})\b", m.group("body")):
+        return None
+    body = m.group("body")
+    splits = [(body[:k.start()], body[k.end():]) for k in re.finditer(r" (?=(?:the|a|an) )", body)]
+    for left, right in reversed(splits):
+        if re.match(rf"^the (?:{_SUP_RE})\b", right):  # "is the tv the closest object to the sofa"
+            left, right = right, left
+        elif not re.match(rf"^the (?:{_SUP_RE})\b", left):
+            continue
+        if re.search(rf"\b(?:{_SUP_RE})\b", right):
+            continue
+        c.b = ProgramBuilder()
+        try:
+            if _superlative(f"what is {left}", c) is None or c.b.steps[-1].op != "QUERY":
+                continue
+            node = c.b.steps[-1].inputs[0]  # the RELATION_MOST the query asked about
+            most = c.b.steps[node]
+            if right.startswith(("a ", "an ")):  # a kind: the superlative among that kind
+                np = parse_np(right, c.q)
+                if np.concept is None or (np.size, np.room, np.relation, np.view) != (None,) * 4:
+                    continue
+                k = RELATIONS[most.args[0]].anchors
+                pool = most.inputs[0] if len(most.inputs) > k else None
+                kind = c.b.filter(np.concept, within=pool)
+                other = c.b.most(most.args[0], most.inputs[len(most.inputs) - k:], kind)
+            else:
+                other = obj(c, parse_np(right, c.q))
+        except ParseError:
+            continue
+        return _answer(c, c.b.equal(node, other))
+    return None
+
+
 # 6. queries ---------------------------------------------------------------------------------------
 
 _QUERY_LEAD = re.compile(
@@ -535,8 +576,8 @@ def _refuse_unsupported(s: str, c: ParseContext) -> None:
 
 
 _SENTENCES: tuple[Callable[[str, ParseContext], "Program | None"], ...] = (
-    _which_of_two, _distance_yes_no, _count_compare, _size_compare, _rooms_sentence, _superlative, _count,
-    _support_query, _query, _exist)
+    _which_of_two, _distance_yes_no, _count_compare, _size_compare, _rooms_sentence,
+    _superlative_identity, _superlative, _count, _support_query, _query, _exist)
 
 
 def parse(question: str) -> Program:
