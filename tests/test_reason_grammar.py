@@ -183,6 +183,10 @@ THE = "GET_INSTANCE(FILTER[{}]())".format
     # "a bed": the largest object is a bed exactly when it is the largest bed
     ("Is the biggest object a bed?",
      "EQUAL(RELATION_MOST[large](), RELATION_MOST[large](FILTER[bed]()))"),
+    # a place after the second kind of a count comparison is where both are counted
+    ("Are there more chairs than tables in the kitchen?",
+     "LARGER_THAN(COUNT(FILTER[chair](GET_ROOM_INSTANCE(FILTER_ROOM[kitchen,type]()))), "
+     "COUNT(FILTER[table](GET_ROOM_INSTANCE(FILTER_ROOM[kitchen,type]()))))"),
     ("How many rooms have neither a bed nor a sofa?",
      "COUNT_ROOM(FILTER_ROOM[sofa,lacks](FILTER_ROOM[bed,lacks]()))"),
     # a room inside a description is the object's room, not an object it is inside

@@ -205,6 +205,8 @@ def _count_compare(s: str, c: ParseContext) -> Program | None:
         if m:
             first = parse_np(m.group("a"), c.q)
             second = _other_np(first, m.group("b"), c)
+            if first.room is None and second.room is not None and second.room[0] != "other":
+                first.room = second.room  # "more chairs than tables in the kitchen": both there
             x, y = c.b.count(objects(c, first)), c.b.count(objects(c, second))
             if p in _EQUAL_COUNTS:
                 return _answer(c, c.b.equal(x, y))
