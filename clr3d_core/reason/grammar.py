@@ -398,16 +398,18 @@ def _superlative_identity(s: str, c: ParseContext) -> Program | None:
                 continue
             node = c.b.steps[-1].inputs[0]  # the RELATION_MOST the query asked about
             most = c.b.steps[node]
+            np = parse_np(right, c.q)
+            if np.concept is None:  # "the one in the kitchen": which kind is not said
+                continue
             if right.startswith(("a ", "an ")):  # a kind: the superlative among that kind
-                np = parse_np(right, c.q)
-                if np.concept is None or (np.size, np.room, np.relation, np.view) != (None,) * 4:
+                if (np.size, np.room, np.relation, np.view) != (None,) * 4:
                     continue
                 k = RELATIONS[most.args[0]].anchors
                 pool = most.inputs[0] if len(most.inputs) > k else None
                 kind = c.b.filter(np.concept, within=pool)
                 other = c.b.most(most.args[0], most.inputs[len(most.inputs) - k:], kind)
             else:
-                other = obj(c, parse_np(right, c.q))
+                other = obj(c, np)
         except ParseError:
             continue
         return _answer(c, c.b.equal(node, other))
