@@ -96,6 +96,11 @@ class QuestionBox(QLineEdit):
     def _completion_done(self) -> None:
         self._completed = False
 
+    def submit(self, question: str) -> None:
+        """Put ``question`` in the box and ask it, as Return does."""
+        self.setText(question)
+        self._submit()
+
     def _submit(self) -> None:
         question = self.text().strip()
         if not question:

@@ -23,6 +23,7 @@ from PySide6.QtWidgets import (
     QLabel,
     QLineEdit,
     QMainWindow,
+    QMenu,
     QMessageBox,
     QProgressBar,
     QPushButton,
@@ -30,6 +31,7 @@ from PySide6.QtWidgets import (
     QTableWidget,
     QTableWidgetItem,
     QTabWidget,
+    QToolButton,
     QVBoxLayout,
     QWidget,
 )
@@ -68,6 +70,13 @@ class MainWindow(OutputsMixin, QMainWindow):
         self.question = QuestionBox()
         self.question.set_history(self._setting_list("ask/history"))
         self.question.asked.connect(self.ask)
+        self.examples = QToolButton()
+        self.examples.setText("Examples")
+        self.examples.setToolTip("questions of every family written with this scene's own "
+                                 "labels: pick one to ask it")
+        self.examples.setPopupMode(QToolButton.ToolButtonPopupMode.InstantPopup)
+        self.examples.setMenu(QMenu(self.examples))
+        self.examples.setEnabled(False)
         self.answer_panel = AnswerPanel()
         self.answer_panel.step_selected.connect(self.viewport.set_highlight)
         self.answer_panel.step_selected.connect(lambda _ids: self._sync_mode())
@@ -126,7 +135,10 @@ class MainWindow(OutputsMixin, QMainWindow):
         ask_box = QWidget()
         a = QVBoxLayout(ask_box)
         a.setContentsMargins(0, 0, 0, 0)
-        a.addWidget(QLabel("Question (Up/Down: history)"))
+        head = QHBoxLayout()
+        head.addWidget(QLabel("Question (Up/Down: history)"), 1)
+        head.addWidget(self.examples)
+        a.addLayout(head)
         a.addWidget(self.question)
         a.addWidget(self.answer_panel, 1)
         side_tabs = QTabWidget()
@@ -349,8 +361,22 @@ class MainWindow(OutputsMixin, QMainWindow):
             self.question.set_concepts(tasks.known_concepts(p))
             if prepared.renderer_error:
                 self.statusBar().showMessage(prepared.renderer_error)
+        self._fill_examples()
         self._fill_info()
         self._set_busy(self.busy())
+
+    def _fill_examples(self) -> None:
+        """The Examples menu: questions written with the prepared scene's labels (none and
+        disabled while nothing is prepared)."""
+        from clr3d_core.reason.examples import example_questions
+
+        menu = self.examples.menu()
+        menu.clear()
+        if self.prepared is not None:
+            p = self.prepared.prepared
+            for q in example_questions([i.label for i in p.instances], [r.type for r in p.rooms]):
+                menu.addAction(q, lambda q=q: self.question.submit(q))
+        self.examples.setEnabled(bool(menu.actions()))
 
     def set_prepared(self, prepared) -> None:
         """Show a ``PreparedScene`` built elsewhere (its renderer is built here)."""

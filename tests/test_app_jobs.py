@@ -221,3 +221,16 @@ def test_real_fit_prepares_a_generated_room(make_window, qtbot, tmp_path):
     answer = wait_answer(qtbot, win, "What is the largest object?")
     assert answer.answer and win.answer_panel.answer.text() == answer.answer
     assert win.answer_panel.trace.count() == len(answer.trace) > 0
+
+
+def test_examples_menu_asks_questions_written_with_the_scenes_labels(window, qtbot):
+    actions = window.examples.menu().actions()
+    assert window.examples.isEnabled() and len(actions) >= 3
+    texts = [a.text() for a in actions]
+    assert "How many chairs are there?" in texts
+    before = window.answer
+    actions[0].trigger()
+    qtbot.waitUntil(lambda: window.answer is not before and window.answer is not None,
+                    timeout=60000)
+    assert window.answer.question == texts[0] and window.answer.answer == "2"
+    assert window.question.history[-1] == texts[0]

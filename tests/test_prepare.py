@@ -146,6 +146,10 @@ def test_ask_command_reads_a_questions_file_and_answers_past_a_bad_one(prepared,
     rc, out = _run(capsys, "ask", str(prepared.root), "--file", str(tmp_path / "none.txt"),
                    "--features", "semantic")
     assert rc == 2 and "none.txt: questions file not found" in out.err
+    rc, out = _run(capsys, "ask", str(prepared.root), "--examples", "--features", "semantic",
+                   "--json")
+    examples = json.loads(out.out)["answers"]
+    assert rc == 0 and len(examples) >= 3 and not any(a["error"] for a in examples)
     questions.write_text("# nothing to ask\n")
     rc, out = _run(capsys, "ask", str(prepared.root), "--file", str(questions), "--features",
                    "semantic")

@@ -4,8 +4,9 @@ The scene is prepared first when it has no current prepared result (see ``clr3d 
 ``--json`` gives, per question, ``answer``, ``program``, ``highlight`` (instance ids), ``rooms``,
 ``trace`` and ``ms`` (parse + execute, milliseconds).
 
-Questions come from the command line and from ``--file`` (one per line; ``-`` reads standard
-input; blank lines and lines starting with ``#`` are skipped). One question the parser cannot
+Questions come from the command line, from ``--file`` (one per line; ``-`` reads standard
+input; blank lines and lines starting with ``#`` are skipped) and, with ``--examples``, from
+:func:`~clr3d_core.reason.examples.example_questions` on the scene's own labels. One question the parser cannot
 read is a bad-input error (exit code 2, with examples of what can be asked); among several,
 such a question is answered ``unknown`` with the reason in ``error`` (``program`` null) and the
 others are still answered.
@@ -32,6 +33,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                         "input; blank lines and lines starting with '#' are skipped); among "
                         "several questions, one that cannot be parsed is answered 'unknown' "
                         "with the reason and the others are still answered")
+    p.add_argument("--examples", action="store_true",
+                   help="also ask example questions of every family written with this scene's "
+                        "own labels (what can be asked, and how it is answered)")
     p.add_argument("--parser", default="grammar", choices=tuple(parsers()),
                    help="question parser (default grammar)")
     p.add_argument("--relations", default="geometric", choices=tuple(relation_backends()),
@@ -71,10 +75,15 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     from ..prepare import PreparedView, ask
 
     questions = list(args.questions) + (read_questions(args.file) if args.file else [])
-    if not questions:
-        raise InputError("no question: give one or more QUESTION arguments or --file FILE"
-                         + (f" ({args.file} has none)" if args.file else ""))
+    if not questions and not args.examples:
+        raise InputError("no question: give one or more QUESTION arguments, --file FILE or "
+                         "--examples" + (f" ({args.file} has none)" if args.file else ""))
     prepared = prepared_from_args(args)
+    if args.examples:
+        from ..reason.examples import example_questions
+
+        questions += example_questions([i.label for i in prepared.instances],
+                                       [r.type for r in prepared.rooms])
     view = PreparedView(prepared)
     answers = []
     for q in questions:

@@ -1,0 +1,30 @@
+"""Example questions written with a scene's own labels: all parse, all are answered."""
+
+from reason_scenes import three_rooms
+
+from clr3d_core.reason import GroundTruthView, execute
+from clr3d_core.reason.examples import example_questions
+from clr3d_core.reason.grammar import parse
+
+
+def test_examples_of_a_scene_parse_and_are_answered_on_its_scene_graph():
+    gt = three_rooms()
+    questions = example_questions([o.label for o in gt.objects], [r.type for r in gt.rooms])
+    view = GroundTruthView(gt)
+    ops = set()
+    for q in questions:
+        program = parse(q)
+        ops.update(s.op for s in program.steps)
+        execute(program, view)  # raises on anything the scene cannot answer
+    # counts, superlatives, comparisons, a viewpoint and room questions are all shown
+    assert {"COUNT", "RELATION_MOST", "RELATION_MORE", "EQUAL", "LARGER_THAN", "COUNT_ROOM",
+            "QUERY"} <= ops
+    assert any(q.startswith("Viewing the tv from the sofa") for q in questions), questions
+    assert "How many chairs are there?" in questions  # the most frequent label is counted
+
+
+def test_examples_leave_out_forms_the_scene_cannot_fill():
+    assert example_questions([]) == []
+    one = example_questions(["lamp"])
+    assert one[0] == "How many lamps are there?" and all(parse(q) for q in one)
+    assert not any("Which is larger" in q or "rooms" in q for q in one)
