@@ -163,7 +163,8 @@ THE = "GET_INSTANCE(FILTER[{}]())".format
     ("Viewing the tv from the sofa, is the lamp more to the left than the chair?",
      f"EQUAL(RELATION_MORE[left]({THE('lamp')}, {THE('chair')}, {THE('tv')}, {THE('sofa')}), "
      f"{THE('lamp')})"),
-    ("Are there as many chairs as tables?", "EQUAL(COUNT(FILTER[chair]()), COUNT(FILTER[table]()))"),
+    ("Are there as many chairs as tables?",
+     "EQUAL(COUNT(FILTER[chair]()), COUNT(FILTER[table]()))"),
     ("Is the number of chairs the same as the number of tables?",
      "EQUAL(COUNT(FILTER[chair]()), COUNT(FILTER[table]()))"),
     ("Are there the same number of chairs and tables?",

@@ -6,10 +6,10 @@ The scene is prepared first when it has no current prepared result (see ``clr3d 
 
 Questions come from the command line, from ``--file`` (one per line; ``-`` reads standard
 input; blank lines and lines starting with ``#`` are skipped) and, with ``--examples``, from
-:func:`~clr3d_core.reason.examples.example_questions` on the scene's own labels. One question the parser cannot
-read is a bad-input error (exit code 2, with examples of what can be asked); among several,
-such a question is answered ``unknown`` with the reason in ``error`` (``program`` null) and the
-others are still answered.
+:func:`~clr3d_core.reason.examples.example_questions` on the scene's own labels. One question
+the parser cannot read is a bad-input error (exit code 2, with examples of what can be asked);
+among several, such a question is answered ``unknown`` with the reason in ``error``
+(``program`` null) and the others are still answered.
 """
 
 from __future__ import annotations
@@ -60,7 +60,8 @@ def read_questions(path: str) -> list[str]:
             raise InputError("questions file not found", path) from None
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError(f"cannot read the questions file ({exc})", path) from None
-    return [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    return [ln.strip() for ln in text.splitlines()
+            if ln.strip() and not ln.lstrip().startswith("#")]
 
 
 def _not_understood(question: str, exc: Exception) -> dict[str, Any]:

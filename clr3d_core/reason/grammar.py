@@ -6,7 +6,8 @@ dropped) a question is an optional **viewpoint** ("viewing T from V, ...", "look
 ...", "if you stand at V and look at T, ...", "from V looking at T, ...", "..., when viewing T
 from V", or "what is left of T when seen from V"), needed by left and right, and one
 **sentence**. Forms no operator answers are refused first, each with what to ask instead
-(negations, measurements, equal sizes, "are there more X or Y", "every room").
+(negations, measurements, equal sizes, "the second largest", "in front of", "are there more X
+or Y", "every room").
 The sentences are tried in this order:
 
 1. which-of-two comparisons: "which is closer to C, A or B", "which of A and B is larger",
@@ -41,8 +42,7 @@ import re
 from collections.abc import Callable
 
 from .builder import ProgramBuilder
-from .lexicon import (COMPARATIVE_PHRASES, GENERIC_NOUNS, SIZE_WORDS, SUPERLATIVE_PHRASES,
-                      singularize)
+from .lexicon import COMPARATIVE_PHRASES, GENERIC_NOUNS, SIZE_WORDS, SUPERLATIVE_PHRASES
 from .operators import ANY_ROOM
 from .phrases import (NP, WHOLE_SCENE_NOUNS, ParseContext, ParseError, alternation, anchors_for,
                       normalize, obj, objects, parse_np, room_type_of, strip_suffixes)
@@ -572,8 +572,8 @@ _REFUSALS: tuple[tuple[re.Pattern, str], ...] = tuple((re.compile(p), why) for p
 
 def _refuse_unsupported(s: str, c: ParseContext) -> None:
     """Raise a :class:`ParseError` saying what to ask instead when ``s`` (normalised) has a
-    form no operator answers: a negation, a measurement, equal sizes, a choice between two
-    counts, a statement about every room."""
+    form no operator answers: a negation, a measurement, equal sizes, a rank other than the
+    first, a relation CLR3D does not know, a choice between two counts, every room."""
     for pattern, why in _REFUSALS:
         if pattern.search(s):
             raise ParseError(c.q, why)
