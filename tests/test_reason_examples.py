@@ -28,3 +28,16 @@ def test_examples_leave_out_forms_the_scene_cannot_fill():
     one = example_questions(["lamp"])
     assert one[0] == "How many lamps are there?" and all(parse(q) for q in one)
     assert not any("Which is larger" in q or "rooms" in q for q in one)
+
+
+def test_examples_parse_for_any_mix_of_the_generator_labels():
+    import random
+
+    from clr3d_core.datagen.questions import DEFAULT_VOCABULARY
+
+    rng = random.Random(0)
+    words = list(DEFAULT_VOCABULARY) + ["tv stand", "washing machine", "chest of drawers"]
+    for _ in range(100):
+        labels = [rng.choice(words) for _ in range(rng.randint(1, 14))]
+        for q in example_questions(labels, ["kitchen", "bedroom"][:rng.randint(1, 2)]):
+            parse(q)  # a ParseError fails the test
