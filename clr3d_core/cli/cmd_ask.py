@@ -64,16 +64,10 @@ def read_questions(path: str) -> list[str]:
             if ln.strip() and not ln.lstrip().startswith("#")]
 
 
-def _not_understood(question: str, exc: Exception) -> dict[str, Any]:
-    return {"question": question, "answer": "unknown", "program": None, "program_text": None,
-            "highlight": [], "rooms": [], "trace": [], "ms": 0.0,
-            "error": f"not understood: {getattr(exc, 'why', exc)}", "presumed": [],
-            "unnamed": []}
-
-
 def _run(args: argparse.Namespace) -> dict[str, Any]:
     from ..errors import InputError
     from ..prepare import PreparedView, ask
+    from ..prepare.ask import not_understood
 
     questions = list(args.questions) + (read_questions(args.file) if args.file else [])
     if not questions and not args.examples:
@@ -93,7 +87,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
         except InputError as exc:
             if len(questions) == 1:
                 raise
-            answers.append(_not_understood(q, exc))
+            answers.append(not_understood(q, exc).to_dict())
     labels = {i.id: i.label for i in prepared.instances}
     for a in answers:
         a["highlight_labels"] = [labels[i] for i in a["highlight"] if i in labels]

@@ -31,6 +31,8 @@ class Answer:
     """The answer to one question.
 
     answer : one word (yes/no, a number, a concept) or "unknown" (see ``error``).
+    program : what the question was parsed into; None for a question the parser could not
+        read (:func:`not_understood`).
     highlight : instance ids the answer is about; rooms : room ids.
     trace : every executed step; ms : parse + execute time, milliseconds.
     presumed : (instance id, concept) for each object taken to be "the <concept>" because no
@@ -41,7 +43,7 @@ class Answer:
 
     question: str
     answer: str
-    program: Program
+    program: Program | None
     highlight: tuple[int, ...]
     rooms: tuple[int, ...]
     trace: tuple[TraceStep, ...]
@@ -51,12 +53,20 @@ class Answer:
     unnamed: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
+        parsed = self.program is not None
         return {"question": self.question, "answer": self.answer,
-                "program": self.program.to_dict(), "program_text": self.program.to_text(),
+                "program": self.program.to_dict() if parsed else None,
+                "program_text": self.program.to_text() if parsed else None,
                 "highlight": list(self.highlight), "rooms": list(self.rooms),
                 "trace": [t.to_dict() for t in self.trace], "ms": round(self.ms, 3),
                 "error": self.error, "presumed": [list(p) for p in self.presumed],
                 "unnamed": list(self.unnamed)}
+
+
+def not_understood(question: str, exc: Exception) -> Answer:
+    """The answer "unknown" to a question the parser could not read, with its reason."""
+    return Answer(question, UNKNOWN, None, (), (), (), 0.0,
+                  f"not understood: {getattr(exc, 'why', exc)}")
 
 
 def unnamed_concepts(program: Program, view: SceneView) -> tuple[str, ...]:

@@ -235,7 +235,7 @@ def _concept(text: str, c: ParseContext) -> str:
     if not t or t in GENERIC_NOUNS:
         raise ParseError(c.q, "say which kind of object")
     np = parse_np(t, c.q)
-    if np.concept is None or (np.size, np.room, np.relation, np.view) != (None,) * 4:
+    if not np.is_plain_kind():
         raise ParseError(c.q, "rooms are told apart by the kinds of object they have: 'How "
                               "many rooms have beds?', 'Is there a room with a sofa and a tv?'")
     return np.concept
@@ -402,7 +402,7 @@ def _superlative_identity(s: str, c: ParseContext) -> Program | None:
             if np.concept is None:  # "the one in the kitchen": which kind is not said
                 continue
             if right.startswith(("a ", "an ")):  # a kind: the superlative among that kind
-                if (np.size, np.room, np.relation, np.view) != (None,) * 4:
+                if not np.is_plain_kind():
                     continue
                 k = RELATIONS[most.args[0]].anchors
                 pool = most.inputs[0] if len(most.inputs) > k else None

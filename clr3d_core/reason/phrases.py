@@ -136,6 +136,11 @@ class NP:
     relation: tuple[str, tuple["NP", ...]] | None = None  # (relation, anchor NPs)
     view: str | None = None  # "left" / "right"
 
+    def is_plain_kind(self) -> bool:
+        """A kind of object and nothing more ("a bed", not "a large bed in the kitchen")."""
+        return self.concept is not None and (self.size, self.room, self.relation,
+                                             self.view) == (None, None, None, None)
+
 
 # Verbs dropped from the end of a head ("chairs sitting near ..."); never words that are also
 # nouns of concepts ("tv stand", "rest", "set").
