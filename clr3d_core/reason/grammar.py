@@ -44,8 +44,9 @@ from collections.abc import Callable
 from .builder import ProgramBuilder
 from .lexicon import COMPARATIVE_PHRASES, GENERIC_NOUNS, SIZE_WORDS, SUPERLATIVE_PHRASES
 from .operators import ANY_ROOM
-from .phrases import (NP, WHOLE_SCENE_NOUNS, ParseContext, ParseError, alternation, anchors_for,
-                      normalize, obj, objects, parse_np, room_type_of, strip_suffixes)
+from .phrases import (NEGATIONS, NP, WHOLE_SCENE_NOUNS, ParseContext, ParseError, alternation,
+                      anchors_for, normalize, obj, objects, parse_np, room_type_of,
+                      strip_suffixes)
 from .program import Program, ProgramError
 from .relations import RELATIONS
 
@@ -543,9 +544,7 @@ def _exist(s: str, c: ParseContext) -> Program | None:
 # 0. forms no operator answers, each refused with what can be asked instead ---------------------
 
 _REFUSALS: tuple[tuple[re.Pattern, str], ...] = tuple((re.compile(p), why) for p, why in (
-    (r"^(?:is|are|does|do|has|have|can|could) not\b|^(?:is|are) there not\b",
-     "negations are not understood; ask 'Is there a chair?' or 'How many rooms have no "
-     "chairs?'"),
+    (r"^(?:is|are|does|do|has|have|can|could) not\b|^(?:is|are) there not\b", NEGATIONS),
     (r"^how (?:big|large|small|tall|high|far|wide|long|deep|heavy|close|near)\b|\bdistances?\b|"
      r"^what size\b|\bhow much space\b|\bdimensions?\b",
      "sizes and distances are compared, not measured: ask 'Is the lamp larger than the bed?' "

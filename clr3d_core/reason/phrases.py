@@ -12,7 +12,8 @@ shape, material), a degree other than size ("taller"), a superlative inside a de
 ("the largest table", asked on its own instead), a number ("are there two chairs?"), a bare
 pronoun ("what type of room is this?"), left/right without a viewpoint, or a part of the room
 (wall, floor, ceiling, door, window: segmentation makes no instance of them, so "is there a
-picture on the wall?" would take the picture for the wall). Sentences are in :mod:`clr3d_core.reason.grammar`.
+picture on the wall?" would take the picture for the wall). Sentences are in
+:mod:`clr3d_core.reason.grammar`.
 """
 
 from __future__ import annotations
@@ -159,6 +160,9 @@ _QUANTITY_WORDS = frozenset(("two", "three", "four", "five", "six", "seven", "ei
                              "ten", "more", "most", "fewer", "fewest", "less", "least",
                              "many", "much", "as", "than", "several", "multiple"))
 _NEEDS_VIEWPOINT = "left and right need a viewpoint: start with 'Viewing the tv from the sofa, ...'"
+NEGATIONS = ("negations are not understood; ask 'Is there a chair?' or 'How many rooms have no "
+             "chairs?'")
+"""Why a negation is refused, wherever in the question it is found."""
 _UNSUPPORTED_DEGREES = frozenset(("taller", "tallest", "shorter", "shortest", "higher",
                                   "highest", "lower", "lowest", "wider", "widest", "longer",
                                   "longest", "heavier", "heaviest", "older", "oldest", "newer",
@@ -264,8 +268,7 @@ def parse_np(text: str, q: str) -> NP:
     while head and head[-1] in _HEAD_FILLERS:
         head.pop()
     if any(w in ("no", "not", "none", "without", "nor") for w in head):
-        raise ParseError(q, "negations are not understood; ask 'Is there a chair?' or 'How "
-                            "many rooms have no chairs?'")
+        raise ParseError(q, NEGATIONS)
     if any(w in ("or", "and", ",", "nor") for w in head):
         raise ParseError(q, "ask about one kind of object at a time")
     if len(head) == 1 and head[0] in _PRONOUNS:
