@@ -66,6 +66,8 @@ def test_paraphrases_parse_exactly_at_least_90_percent():
     ("How many boxes are inside the wardrobe?", "box"),
     ("How many tv stands are there?", "tv stand"),
     ("Is there a lamp standing near the tv stand?", "tv stand"),
+    ("How many tv stands are near the bed?", "tv stand"),
+    ("How many chairs stand near the tv stand?", "tv stand"),
     ("What is on top of the tv stand?", "tv stand"),
     ("How many chests of drawers are there?", "chest of drawers"),
     ("Is there a chest of drawers?", "chest of drawers"),
@@ -74,6 +76,12 @@ def test_paraphrases_parse_exactly_at_least_90_percent():
 def test_unseen_multi_word_concepts_are_open_slots(question, concept):
     p = parse(question)
     assert any(s.op == "FILTER" and s.args == (concept,) for s in p.steps)
+
+
+def test_stand_after_a_plural_is_the_verb():
+    want = Program.from_text("COUNT_RELATION[close](FILTER[chair](), GET_INSTANCE(FILTER[bed]()))")
+    assert parse("How many chairs stand near the bed?").same_as(want)
+    assert parse("How many chairs standing near the bed are there?").same_as(want)
 
 
 def test_right_nesting_of_relational_descriptions():
@@ -90,7 +98,8 @@ def test_counting_rooms_of_a_type():
         assert parse(q).same_as(want), q
     every = Program.from_text("COUNT_ROOM(FILTER_ROOM[room,type]())")
     for q in ("How many rooms are there?", "How many rooms does the house have?",
-              "What is the number of rooms?"):
+              "What is the number of rooms?", "How many rooms are in the house?",
+              "How many rooms does the apartment have?"):
         assert parse(q).same_as(every), q
     assert parse("Is there a bedroom with a tv?").same_as(Program.from_text(
         "EXIST_ROOM(FILTER_ROOM[tv,has](FILTER_ROOM[bedroom,type]()))"))
@@ -207,6 +216,9 @@ def test_yes_no_comparisons_equal_counts_and_rooms_in_descriptions(question, pro
     "What is on the left of the tv, seen from the sofa?",
     "Standing at the sofa and facing the tv, what is on the left?",
     "Viewing the tv from the sofa, what is on the left?",
+    "If you look at the tv from the sofa, what is on the left?",
+    "Looking from the sofa towards the tv, what is on the left?",
+    "Looking from the sofa at the tv, what is on the left?",
 ])
 def test_viewpoint_wordings(question):
     want = Program.from_text("QUERY[category](GET_INSTANCE(RELATION[left](GET_INSTANCE("
@@ -252,6 +264,12 @@ def test_viewpoint_wordings(question):
     ("How many rooms have large beds?", "rooms are told apart by the kinds of object"),
     ("What is the second largest object?", "only the first is asked"),
     ("What is in front of the sofa?", "the relations CLR3D knows are on top of"),
+    ("Is the cup empty?", "not by state ('empty')"),
+    ("Is the door open?", "not by state ('open')"),
+    ("How many chairs are red?", "not by colour ('red')"),
+    ("Is there a red chair?", "not by colour ('red')"),
+    ("Are there wooden chairs?", "not by material ('wooden')"),
+    ("Is the sofa leather?", "not by material ('leather')"),
     ("Is there a rug behind the sofa?", "the relations CLR3D knows are on top of"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):

@@ -3,11 +3,12 @@
 It reads every question template and many other wordings. After normalisation (lower case,
 contractions expanded, polite prefixes such as "can you tell me" and trailing "in the room"
 dropped) a question is an optional **viewpoint** ("viewing T from V, ...", "looking at T from V,
-...", "if you stand at V and look at T, ...", "from V looking at T, ...", "..., when viewing T
-from V", or "what is left of T when seen from V"), needed by left and right, and one
+...", "if you look at T from V, ...", "if you stand at V and look at T, ...", "from V looking at
+T, ...", "looking from V towards T, ...", "..., when viewing T from V", or "what is left of T
+when seen from V"), needed by left and right, and one
 **sentence**. Forms no operator answers are refused first, each with what to ask instead
 (negations, measurements, equal sizes, "the second largest", "in front of", "are there more X
-or Y", "every room").
+or Y", "every room"); noun phrases refuse colours, materials and states ("is the cup empty?").
 The sentences are tried in this order:
 
 1. which-of-two comparisons: "which is closer to C, A or B", "which of A and B is larger",
@@ -57,8 +58,9 @@ _SUP_RE = alternation(_SUP)
 _GEN = r"(?:(?:object|thing|item|one|furniture|piece of furniture)s? )"
 
 _VIEW_PATTERNS = [re.compile(p) for p in (
-    r"^(?:when |if |while )?(?:you are |you're |i am )?(?:viewing|looking at|facing|view|"
-    r"seeing|watching|observing) (?P<t>.+?) from (?P<v>.+?) , (?P<rest>.+)$",
+    r"^(?:when |if |while )?(?:you are |you're |i am |you |i |we |one )?(?:viewing|looking at|"
+    r"facing|view|seeing|watching|observing|look at|looks at|face|faces|see|watch) (?P<t>.+?) "
+    r"from (?P<v>.+?) , (?P<rest>.+)$",
     r"^(?:when |if |while )?(?:viewing|looking at|facing) (?P<t>.+?) from (?P<v>.+?) "
     r"(?P<rest>(?:is|are|how|what|which|do|does|can|there)\b.*)$",
     r"^(?:if|when) (?:you|i|one|a person) (?:stand|stands|are standing|am standing|is standing|"
@@ -68,6 +70,8 @@ _VIEW_PATTERNS = [re.compile(p) for p in (
     r"^(?:standing|sitting|from) (?:at |by |on |next to |near |beside )?(?P<v>.+?) (?:and |, )?"
     r"(?:(?:looking|looking straight) (?:at|towards|toward)|facing(?: towards| toward)?) "
     r"(?P<t>.+?) , (?P<rest>.+)$",
+    r"^(?:when |if |while )?(?:you are |i am )?(?:looking|facing|seen|viewed|you look|you face) "
+    r"from (?P<v>.+?) (?:towards|toward|at|to) (?P<t>.+?) , (?P<rest>.+)$",
     r"^from (?:the viewpoint of |the perspective of |the position of |the point of view of )?"
     r"(?P<v>.+?) (?:, )?(?:looking|facing|towards|toward|looking towards) (?:at |towards "
     r"|toward )?(?P<t>.+?) , (?P<rest>.+)$",
@@ -268,9 +272,9 @@ def _rooms_having(text: str, c: ParseContext, within: int | None = None,
 
 def _rooms_sentence(s: str, c: ParseContext) -> Program | None:
     if re.match(r"^(?:how many|what number of|what is the number of|the number of|count the|"
-                r"count)(?: of the)? rooms(?: are there| does the (?:house|scene) have| do you "
-                r"see| can you see| are in the (?:house|scene)| in the (?:house|scene)| in "
-                r"total)?$", s):
+                r"count)(?: of the)? rooms(?: are there| does the (?:house|scene|apartment|home)"
+                r" have| do you see| can you see| are in the (?:house|scene|apartment|home)| in "
+                r"the (?:house|scene|apartment|home)| in total| are)?$", s):
         return _answer(c, c.b.count_rooms(c.b.rooms(ANY_ROOM, "type")))
     m = re.match(r"^(?:how many|what number of|the number of|count the|count)(?: of the)? rooms "
                  r"(?:are "

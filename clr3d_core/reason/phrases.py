@@ -8,7 +8,8 @@ close to the sofa). Concept words are open vocabulary and kept in the singular. 
 no name of a thing is refused with a :class:`ParseError` saying what can be asked, rather than
 kept as an unknown concept that some label would then answer for: a clause ("what colour is
 the table" -> "colour is the table"; "what is the table made of"), an attribute (colour,
-shape, material), a degree other than size ("taller"), a superlative inside a description
+shape, material), a colour, material or state word ("the red chair", "is the cup empty?": the
+features know kinds only), a degree other than size ("taller"), a superlative inside a description
 ("the largest table", asked on its own instead), a number ("are there two chairs?"), a bare
 pronoun ("what type of room is this?"), left/right without a viewpoint, or a part of the room
 (wall, floor, ceiling, door, window: segmentation makes no instance of them, so "is there a
@@ -176,6 +177,18 @@ _PREPOSITIONS = frozenset(("of", "to", "from", "with", "by", "on", "in", "at", "
                           "inside", "next", "between"))
 _ATTRIBUTE_WORDS = frozenset(("colour", "color", "colours", "colors", "material", "materials",
                               "shape", "texture", "pattern"))
+_ASK_INSTEAD = "ask what objects are, how many there are, where they are or how they compare"
+# Colours, materials and states of objects: the pixel features are aligned with the text of
+# object kinds only, so "the red chair" would be grounded as "chair" and "is the cup empty?" as
+# "is there a cup?". ("light" is a lamp, "glass" and "wood" are also things, so they are not here.)
+_DESCRIPTIVE_WORDS = {
+    "colour": frozenset(("red", "green", "blue", "yellow", "white", "black", "brown", "grey",
+                         "gray", "orange", "pink", "purple", "beige", "golden", "silver")),
+    "material": frozenset(("wooden", "metal", "metallic", "plastic", "leather", "fabric",
+                           "marble", "ceramic", "wicker")),
+    "state": frozenset(("empty", "full", "open", "closed", "broken", "clean", "dirty", "tidy",
+                        "messy", "comfortable", "bright", "lit", "dusty", "new", "old")),
+}
 
 
 _NOT_ROOM_TYPES = frozenset(("the", "other", "every", "each", "all", "any", "some", "no", "one",
@@ -195,6 +208,12 @@ def room_type_of(words: str) -> str | None:
     if len(parts) == 2 and parts[1] in ("room", "rooms") and parts[0] not in _NOT_ROOM_TYPES:
         return f"{parts[0]} room"
     return None
+
+
+def _stand_verb(head: list[str]) -> bool:
+    """The head ends in the verb "stand" after a plural noun ("chairs stand near the bed"), not
+    in a concept's noun ("tv stand")."""
+    return len(head) >= 2 and head[-1] == "stand" and singularize(head[-2]) != head[-2]
 
 
 def _strip_fillers(s: str) -> str:
@@ -265,7 +284,7 @@ def parse_np(text: str, q: str) -> NP:
     head = words[:head_end]
     while head and head[0] in SIZE_WORDS:
         np.size = SIZE_WORDS[head.pop(0)]
-    while head and head[-1] in _HEAD_FILLERS:
+    while head and (head[-1] in _HEAD_FILLERS or _stand_verb(head)):
         head.pop()
     if any(w in ("no", "not", "none", "without", "nor") for w in head):
         raise ParseError(q, NEGATIONS)
@@ -275,9 +294,13 @@ def parse_np(text: str, q: str) -> NP:
         raise ParseError(q, f"{head[0]!r} does not say which object: name it, as in 'What "
                             f"type of room is the bed in?'")
     if head and head[0] in _ATTRIBUTE_WORDS:
-        raise ParseError(q, f"an object's {head[0]} is not something asked about here: ask "
-                            f"what objects are, how many there are, where they are or how "
-                            f"they compare")
+        raise ParseError(q, f"an object's {head[0]} is not something asked about here: "
+                            f"{_ASK_INSTEAD}")
+    for kind, words in _DESCRIPTIVE_WORDS.items():
+        said = next((w for w in head if w in words), None)
+        if said is not None:
+            raise ParseError(q, f"objects are told apart by kind, not by {kind} ({said!r}): "
+                                f"{_ASK_INSTEAD}")
     if any(w in _UNSUPPORTED_DEGREES for w in head):
         raise ParseError(q, "sizes are compared as larger / smaller and largest / smallest "
                             "('Is the plant larger than the chair?')")
