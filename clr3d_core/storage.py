@@ -80,10 +80,11 @@ def write_json(path: str | Path, obj: Any, indent: int | None = 2) -> None:
     write_text(path, json.dumps(obj, indent=indent) + "\n")
 
 
-def write_npz(path: str | Path, **arrays: np.ndarray) -> None:
-    """Write arrays as a compressed ``.npz`` atomically (load with ``allow_pickle=False``)."""
+def write_npz(path: str | Path, *, compress: bool = True, **arrays: np.ndarray) -> None:
+    """Write arrays as an ``.npz`` atomically (load with ``allow_pickle=False``), compressed
+    unless ``compress`` is false (for arrays that compress little, such as float features)."""
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
+    (np.savez_compressed if compress else np.savez)(buf, **arrays)
     write_bytes(path, buf.getvalue())
 
 

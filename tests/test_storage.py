@@ -25,6 +25,18 @@ def test_write_npz_roundtrip_without_pickle(tmp_path):
         assert data["a"].tolist() == [0, 1, 2, 3, 4]
 
 
+def test_write_npz_stores_uncompressed_when_asked(tmp_path):
+    import zipfile
+
+    for compress, kind in ((True, zipfile.ZIP_DEFLATED), (False, zipfile.ZIP_STORED)):
+        path = tmp_path / f"{compress}.npz"
+        storage.write_npz(path, compress=compress, a=np.zeros(1000, np.float32))
+        with zipfile.ZipFile(path) as z:
+            assert [i.compress_type for i in z.infolist()] == [kind]
+        with np.load(path, allow_pickle=False) as data:
+            assert data["a"].shape == (1000,) and not data["a"].any()
+
+
 def test_atomic_folder_refuses_existing_and_keeps_it(tmp_path):
     out = tmp_path / "out"
     out.mkdir()

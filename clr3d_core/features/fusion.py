@@ -593,9 +593,12 @@ def refine_l1(grid: FeatureGrid, field, data: FrameData, feature_maps, cfg, iter
 
 
 def save_feature_grid(path: str | Path, grid: FeatureGrid) -> None:
-    """Write ``grid`` atomically as a ``.npz`` (format ``clr3d-feature-grid`` version 1)."""
+    """Write ``grid`` atomically as an uncompressed ``.npz`` (format ``clr3d-feature-grid``
+    version 1). Float features hardly compress: for the demo room's 145,338 x 384 lseg
+    features, zlib took 15.0 s to write 203 MB and 2.3 s to read them back, the plain archive
+    0.5 s and 0.4 s for 225 MB (twenty-fifth session)."""
     meta = {"format": FORMAT, "version": VERSION, "geometry": grid.geometry.to_dict()}
-    write_npz(path, meta=json_array(meta), rows=grid.rows,
+    write_npz(path, compress=False, meta=json_array(meta), rows=grid.rows,
               features=grid.features, weight=grid.weight)
 
 
