@@ -128,6 +128,8 @@ def test_counting_rooms_of_a_type():
      "QUERY[category](RELATION_MOST[small](FILTER[plant]()))"),
     ("How many chairs are around the table?",
      "COUNT_RELATION[close](FILTER[chair](), GET_INSTANCE(FILTER[table]()))"),
+    ("How many chairs surround the table?",
+     "COUNT_RELATION[close](FILTER[chair](), GET_INSTANCE(FILTER[table]()))"),
     ("Viewing the tv from the sofa, which chair is the leftmost?",
      "QUERY[category](RELATION_MOST[left](FILTER[chair](), GET_INSTANCE(FILTER[tv]()), "
      "GET_INSTANCE(FILTER[sofa]())))"),
@@ -270,6 +272,12 @@ def test_viewpoint_wordings(question):
     ("Is there a red chair?", "not by colour ('red')"),
     ("Are there wooden chairs?", "not by material ('wooden')"),
     ("Is the sofa leather?", "not by material ('leather')"),
+    ("Is the bed's pillow on the bed?", "possessives are not understood"),
+    ("Is there exactly one lamp?", "numbers of objects are asked as"),
+    ("What is the difference between the number of chairs and tables?",
+     "numbers of objects are asked as"),
+    ("What is in the corner?", "the corner of the room is a place, not an object"),
+    ("What is the nearest object to me?", "'me' does not say which object"),
     ("Is there a rug behind the sofa?", "the relations CLR3D knows are on top of"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):

@@ -74,7 +74,7 @@ RELATION_PHRASES: dict[str, tuple[str, ...]] = {
     "close": ("close to", "near", "near to", "next to", "nearby", "beside", "by", "close by",
               "in the vicinity of", "adjacent to", "near by", "located near", "placed near",
               "standing near", "placed next to", "located next to", "standing next to",
-              "right next to", "not far from", "around", "surrounding", "placed around",
+              "right next to", "not far from", "around", "surrounding", "surround", "placed around",
               "arranged around", "gathered around", "all around"),
     "far": ("far from", "far away from", "a long way from", "distant from", "away from",
             "located far from", "placed far from", "far off from", "far away of"),

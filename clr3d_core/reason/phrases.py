@@ -10,8 +10,9 @@ kept as an unknown concept that some label would then answer for: a clause ("wha
 the table" -> "colour is the table"; "what is the table made of"), an attribute (colour,
 shape, material), a colour, material or state word ("the red chair", "is the cup empty?": the
 features know kinds only), a degree other than size ("taller"), a superlative inside a description
-("the largest table", asked on its own instead), a number ("are there two chairs?"), a bare
-pronoun ("what type of room is this?"), left/right without a viewpoint, or a part of the room
+("the largest table", asked on its own instead), a number ("are there two chairs?", "exactly
+one lamp"), a bare pronoun ("what type of room is this?", "the closest object to me"), a
+possessive ("the bed's pillow"), a place in the room ("what is in the corner?"), left/right without a viewpoint, or a part of the room
 (wall, floor, ceiling, door, window: segmentation makes no instance of them, so "is there a
 picture on the wall?" would take the picture for the wall). Sentences are in
 :mod:`clr3d_core.reason.grammar`.
@@ -159,7 +160,8 @@ _CLAUSE_WORDS = frozenset(("is", "are", "was", "were", "be", "the", "a", "an", "
                            "did", "has", "have", "had"))
 _QUANTITY_WORDS = frozenset(("two", "three", "four", "five", "six", "seven", "eight", "nine",
                              "ten", "more", "most", "fewer", "fewest", "less", "least",
-                             "many", "much", "as", "than", "several", "multiple"))
+                             "many", "much", "as", "than", "several", "multiple", "exactly",
+                             "number", "difference"))
 _NEEDS_VIEWPOINT = "left and right need a viewpoint: start with 'Viewing the tv from the sofa, ...'"
 NEGATIONS = ("negations are not understood; ask 'Is there a chair?' or 'How many rooms have no "
              "chairs?'")
@@ -171,7 +173,9 @@ _UNSUPPORTED_DEGREES = frozenset(("taller", "tallest", "shorter", "shortest", "h
 _SUPERLATIVE_WORDS = frozenset(w for ps in SUPERLATIVE_PHRASES.values() for p in ps
                                for w in p.split() if w.endswith(("est", "most")) and w != "most")
 _PRONOUNS = frozenset(("this", "that", "these", "those", "it", "they", "them", "here",
-                      "there"))
+                      "there", "me", "you", "us", "i", "we", "myself"))
+_PLACE_WORDS = frozenset(("corner", "corners", "middle", "centre", "center", "edge", "side"))
+"""Heads that name a place in the room, not an object ("what is in the corner?")."""
 _PREPOSITIONS = frozenset(("of", "to", "from", "with", "by", "on", "in", "at", "for", "near",
                           "made", "under", "below", "above", "over", "beside", "behind",
                           "inside", "next", "between"))
@@ -293,6 +297,12 @@ def parse_np(text: str, q: str) -> NP:
     if len(head) == 1 and head[0] in _PRONOUNS:
         raise ParseError(q, f"{head[0]!r} does not say which object: name it, as in 'What "
                             f"type of room is the bed in?'")
+    if len(head) == 1 and head[0] in _PLACE_WORDS:
+        raise ParseError(q, f"the {head[0]} of the room is a place, not an object: ask what is "
+                            f"close to an object ('What is next to the bed?')")
+    if any("'" in w for w in head):
+        raise ParseError(q, "possessives are not understood: name the object and where it is "
+                            "('Is there a pillow on the bed?')")
     if head and head[0] in _ATTRIBUTE_WORDS:
         raise ParseError(q, f"an object's {head[0]} is not something asked about here: "
                             f"{_ASK_INSTEAD}")
