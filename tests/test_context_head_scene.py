@@ -52,3 +52,19 @@ def test_head_none_is_the_pooled_grid_and_a_head_refines_it(tiny_scene, zero_hea
     assert any("reused the fused labels" in n for n in again.notes)
     other = field_voxels(scene, iterations=2, features="lseg", head="none")
     assert not any("reused the fused labels" in n for n in other.notes)
+
+
+def test_a_grid_just_fused_grounds_as_its_cache_will(tiny_scene):
+    """The cache keeps features in float16; the grid handed on right after fusing is rounded the
+    same way, so a fresh prepare and a cached one see the same numbers."""
+    from clr3d_core.features.extractors import get_extractor
+    from clr3d_core.grounding.scene_features import scene_features
+    from clr3d_core.scene import load_scene
+
+    scene = load_scene(tiny_scene(n=4, size=32))
+    ext = get_extractor("lseg", stride=2)
+    fresh = scene_features(scene, ext, "lseg", 2, iterations=2, head="none")
+    again = scene_features(scene, ext, "lseg", 2, iterations=2, head="none")
+    assert any("reused the feature grid" in n for n in again.notes)
+    np.testing.assert_array_equal(again.fused.features, fresh.fused.features)
+    np.testing.assert_array_equal(again.grid.features, fresh.grid.features)

@@ -6,6 +6,7 @@ import torch
 
 from clr3d_core.errors import InputError, SceneError
 from clr3d_core.features import fuse_features, load_feature_grid, refine_l1, save_feature_grid
+from clr3d_core.features.fusion import as_stored
 from field_scene import N_LABELS, fusion_config, one_torch_thread
 
 CFG = fusion_config()
@@ -45,7 +46,10 @@ def test_feature_grid_round_trip_and_query(tmp_path, fused_scene):
     save_feature_grid(path, grid)
     back = load_feature_grid(path)
     np.testing.assert_array_equal(back.rows, grid.rows)
-    np.testing.assert_array_equal(back.features, grid.features)
+    # features are kept in float16: exactly what as_stored gives, within 1e-3 of the fused ones
+    np.testing.assert_array_equal(back.features, as_stored(grid).features)
+    assert back.features.dtype == np.float32
+    np.testing.assert_allclose(back.features, grid.features, atol=1e-3)
     assert back.geometry == grid.geometry
     feats, found = back.query(np.concatenate([grid.points()[:10], [[-50.0, 0.0, 0.0]]]))
     assert found[:10].all() and not found[10]

@@ -69,7 +69,7 @@ Features are stored only on occupied nodes (``field.occupancy``) that some ray r
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -592,14 +592,30 @@ def refine_l1(grid: FeatureGrid, field, data: FrameData, feature_maps, cfg, iter
     return FeatureGrid(grid.geometry, grid.rows.copy(), feats.detach().numpy(), grid.weight.copy())
 
 
+STORED_FEATURES = np.float16
+"""The precision :func:`save_feature_grid` keeps features in: half the disk of float32. Every
+extractor's features are unit vectors, so their fused means lie in [-1, 1], where rounding moves
+a component by at most 2.5e-4. Measured in the twenty-fifth session: on two ``t_sr`` rooms
+(179,245 and 99,320 voxels) no voxel's grounded label changed and no label probability moved by
+more than 1.2e-4; the 2,131 questions of the three decision datasets got the same answers."""
+
+
+def as_stored(grid: FeatureGrid) -> FeatureGrid:
+    """``grid`` with its features rounded to :data:`STORED_FEATURES` (kept as float32), as
+    :func:`load_feature_grid` reads them back: a grid just fused grounds exactly as its cache
+    will."""
+    return replace(grid, features=grid.features.astype(STORED_FEATURES).astype(np.float32))
+
+
 def save_feature_grid(path: str | Path, grid: FeatureGrid) -> None:
     """Write ``grid`` atomically as an uncompressed ``.npz`` (format ``clr3d-feature-grid``
-    version 1). Float features hardly compress: for the demo room's 145,338 x 384 lseg
-    features, zlib took 15.0 s to write 203 MB and 2.3 s to read them back, the plain archive
-    0.5 s and 0.4 s for 225 MB (twenty-fifth session)."""
+    version 1) with its features in :data:`STORED_FEATURES`. Float features hardly compress:
+    for the demo room's 145,338 x 384 lseg features, zlib took 15.0 s to write 203 MB
+    (float32) and 2.3 s to read them back, the plain archive 0.5 s and 0.4 s for 225 MB
+    (twenty-fifth session); in float16 it is 112 MB."""
     meta = {"format": FORMAT, "version": VERSION, "geometry": grid.geometry.to_dict()}
     write_npz(path, compress=False, meta=json_array(meta), rows=grid.rows,
-              features=grid.features, weight=grid.weight)
+              features=grid.features.astype(STORED_FEATURES), weight=grid.weight)
 
 
 def load_feature_grid(path: str | Path) -> FeatureGrid:

@@ -90,6 +90,7 @@ def scene_features(scene, extractor, extractor_name: str, stride: int, preset_na
     when present, ``"none"`` the pooled features, or a weights path); other extractors and
     per-voxel features are never refined."""
     from ..features import fuse_features, load_feature_grid, save_feature_grid
+    from ..features.fusion import FeatureGrid, as_stored
     from ..field import frame_data_from_scene
     from ..field.scene_field import scene_field
 
@@ -111,8 +112,8 @@ def scene_features(scene, extractor, extractor_name: str, stride: int, preset_na
             grid = load_feature_grid(path)
     if grid is None:
         data = frame_data_from_scene(scene)
-        grid = fuse_features(field.cpu(), data, ExtractedMaps(scene, extractor), cfg,
-                             progress=progress, cancel=cancel)
+        grid = as_stored(fuse_features(field.cpu(), data, ExtractedMaps(scene, extractor), cfg,
+                                       progress=progress, cancel=cancel))
         save_feature_grid(path, grid)
         write_json(meta, key)
         notes.append(f"fused {extractor_name} features into {len(grid.rows)} voxels -> {path}")
@@ -130,8 +131,6 @@ def scene_features(scene, extractor, extractor_name: str, stride: int, preset_na
                      f"-> {sp_path}")
     else:
         notes.append(f"reused the superpoints {sp_path}")
-    from ..features.fusion import FeatureGrid
-
     ctx_head = resolve_head(head) if extractor_name == "lseg" else None
     if ctx_head is not None:
         check(cancel)
