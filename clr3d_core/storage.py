@@ -1,8 +1,9 @@
 """Atomic writes: a reader never sees a half-written file or folder.
 
 Every file is written to a temporary sibling and renamed into place (``os.replace`` is atomic on
-one filesystem), which protects against interrupted processes (Ctrl-C, a crash, a killed job). Files
-are not fsync'ed one by one: a generated house writes ~1,800 of them, and per-file fsync cost ~15 s. Whole output folders (a generated scene, an export) are built in a temporary
+one filesystem), which protects against interrupted processes (Ctrl-C, a crash, a killed job).
+Files are not fsync'ed one by one: a generated house writes ~1,800 of them, and per-file fsync
+cost ~15 s. Whole output folders (a generated scene, an export) are built in a temporary
 sibling folder and renamed at the end with :func:`atomic_folder`, so an interrupted run leaves
 either nothing or the complete result, and the previous result is kept until the new one is whole.
 Beside them, :func:`file_digest` names a file by its content for the keys of caches.

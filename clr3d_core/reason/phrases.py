@@ -9,13 +9,13 @@ no name of a thing is refused with a :class:`ParseError` saying what can be aske
 kept as an unknown concept that some label would then answer for: a clause ("what colour is
 the table" -> "colour is the table"; "what is the table made of"), an attribute (colour,
 shape, material), a colour, material or state word ("the red chair", "is the cup empty?": the
-features know kinds only), a degree other than size ("taller"), a superlative inside a description
-("the largest table", asked on its own instead), a number ("are there two chairs?", "exactly
-one lamp"), a bare pronoun ("what type of room is this?", "the closest object to me"), a
-possessive ("the bed's pillow"), a place in the room ("what is in the corner?"), left/right without a viewpoint, or a part of the room
-(wall, floor, ceiling, door, window: segmentation makes no instance of them, so "is there a
-picture on the wall?" would take the picture for the wall). Sentences are in
-:mod:`clr3d_core.reason.grammar`.
+features know kinds only), a degree other than size ("taller"), a superlative inside a
+description ("the largest table", asked on its own instead), a number ("are there two
+chairs?", "exactly one lamp"), a bare pronoun ("what type of room is this?", "the closest
+object to me"), a possessive ("the bed's pillow"), a place in the room ("what is in the
+corner?"), left/right without a viewpoint, or a part of the room (wall, floor, ceiling, door,
+window: segmentation makes no instance of them, so "is there a picture on the wall?" would take
+the picture for the wall). Sentences are in :mod:`clr3d_core.reason.grammar`.
 """
 
 from __future__ import annotations
