@@ -368,13 +368,12 @@ class MainWindow(OutputsMixin, QMainWindow):
     def _fill_examples(self) -> None:
         """The Examples menu: questions written with the prepared scene's labels (none and
         disabled while nothing is prepared)."""
-        from clr3d_core.reason.examples import example_questions
+        from clr3d_core.prepare.ask import examples_for
 
         menu = self.examples.menu()
         menu.clear()
         if self.prepared is not None:
-            p = self.prepared.prepared
-            for q in example_questions([i.label for i in p.instances], [r.type for r in p.rooms]):
+            for q in examples_for(self.prepared.prepared):
                 menu.addAction(q, lambda q=q: self.question.submit(q))
         self.examples.setEnabled(bool(menu.actions()))
 

@@ -67,7 +67,7 @@ def read_questions(path: str) -> list[str]:
 def _run(args: argparse.Namespace) -> dict[str, Any]:
     from ..errors import InputError
     from ..prepare import PreparedView, ask
-    from ..prepare.ask import not_understood
+    from ..prepare.ask import examples_for, not_understood
 
     questions = list(args.questions) + (read_questions(args.file) if args.file else [])
     if not questions and not args.examples:
@@ -75,10 +75,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                          "--examples" + (f" ({args.file} has none)" if args.file else ""))
     prepared = prepared_from_args(args)
     if args.examples:
-        from ..reason.examples import example_questions
-
-        questions += example_questions([i.label for i in prepared.instances],
-                                       [r.type for r in prepared.rooms])
+        questions += examples_for(prepared)
     view = PreparedView(prepared)
     answers = []
     for q in questions:

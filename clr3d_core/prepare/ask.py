@@ -69,6 +69,15 @@ def not_understood(question: str, exc: Exception) -> Answer:
                   f"not understood: {getattr(exc, 'why', exc)}")
 
 
+def examples_for(prepared: PreparedScene) -> list[str]:
+    """:func:`~clr3d_core.reason.examples.example_questions` written with the labels of a
+    prepared scene's instances and the types of its rooms."""
+    from ..reason.examples import example_questions
+
+    return example_questions([i.label for i in prepared.instances],
+                             [r.type for r in prepared.rooms])
+
+
 def unnamed_concepts(program: Program, view: SceneView) -> tuple[str, ...]:
     """The concept words of ``program``'s FILTER steps that name no label of ``view``, in
     order (none for a view that does not name labels, such as ground truth)."""
