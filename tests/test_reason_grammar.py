@@ -221,6 +221,11 @@ def test_yes_no_comparisons_equal_counts_and_rooms_in_descriptions(question, pro
     "If you look at the tv from the sofa, what is on the left?",
     "Looking from the sofa towards the tv, what is on the left?",
     "Looking from the sofa at the tv, what is on the left?",
+    "Viewing the tv from the sofa, what is on the left of the tv?",
+    "Seen from the sofa, what is to the left of the tv?",
+    "From the sofa, what is on the left hand side of the tv?",
+    "Standing at the sofa, what is to the left of the tv?",
+    "From the sofa, what is on the left when looking at the tv?",
 ])
 def test_viewpoint_wordings(question):
     want = Program.from_text("QUERY[category](GET_INSTANCE(RELATION[left](GET_INSTANCE("
@@ -279,6 +284,10 @@ def test_viewpoint_wordings(question):
     ("What is in the corner?", "the corner of the room is a place, not an object"),
     ("What is the nearest object to me?", "'me' does not say which object"),
     ("Is there a rug behind the sofa?", "the relations CLR3D knows are on top of"),
+    ("Viewing the tv from the sofa, is the lamp to the left of the bed?",
+     "left and right are of the object looked at"),
+    ("From the sofa, what is on the left?", "say what is looked at from there"),
+    ("Where are the chairs?", "'where' is asked of one object"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     with pytest.raises(ParseError) as err:
@@ -286,6 +295,30 @@ def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     msg = str(err.value)
     assert why in msg and "How many chairs are there?" in msg
     assert isinstance(err.value, InputError)  # the CLI turns it into exit code 2
+
+
+@pytest.mark.parametrize("question, program", [
+    ("Show me the chairs.", "EXIST(FILTER[chair]())"),
+    ("Highlight the bed", "EXIST(FILTER[bed]())"),
+    ("Find the lamps on the table.",
+     "EXIST_RELATION[on_top_of](FILTER[lamp](), GET_INSTANCE(FILTER[table]()))"),
+    ("Show me the chair closest to the table",
+     "QUERY[category](RELATION_MOST[close](FILTER[chair](), GET_INSTANCE(FILTER[table]())))"),
+    ("Find the largest object in the kitchen",
+     "QUERY[category](RELATION_MOST[large](GET_ROOM_INSTANCE(FILTER_ROOM[kitchen,type]())))"),
+    ("Find the number of chairs", "COUNT(FILTER[chair]())"),
+])
+def test_commands_ask_whether_there_are_any_and_highlight_them(question, program):
+    assert parse(question).same_as(Program.from_text(program)), parse(question)
+
+
+def test_viewpoint_side_of_the_target_is_the_plain_side():
+    want = ("EXIST_RELATION[right](FILTER[lamp](), GET_INSTANCE(FILTER[nightstand]()), "
+            "GET_INSTANCE(FILTER[bed]()))")
+    for q in ("Viewing the nightstand from the bed, is the lamp to the right of the nightstand?",
+              "Viewed from the bed, is the lamp to the right of the nightstand?",
+              "Viewing the nightstand from the bed, is the lamp on the right?"):
+        assert parse(q).same_as(Program.from_text(want)), (q, parse(q))
 
 
 def test_template_count_and_families():

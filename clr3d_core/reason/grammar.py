@@ -4,11 +4,13 @@ It reads every question template and many other wordings. After normalisation (l
 contractions expanded, polite prefixes such as "can you tell me" and trailing "in the room"
 dropped) a question is an optional **viewpoint** ("viewing T from V, ...", "looking at T from V,
 ...", "if you look at T from V, ...", "if you stand at V and look at T, ...", "from V looking at
-T, ...", "looking from V towards T, ...", "..., when viewing T from V", or "what is left of T
-when seen from V"), needed by left and right, and one
-**sentence**. Forms no operator answers are refused first, each with what to ask instead
-(negations, measurements, equal sizes, "the second largest", "in front of", "are there more X
-or Y", "every room"); noun phrases refuse colours, materials and states ("is the cup empty?").
+T, ...", "looking from V towards T, ...", "..., when viewing T from V", "what is left of T
+when seen from V", or a viewer alone whose target is the object the sentence takes the side of:
+"seen from V, is the lamp to the right of T?", "standing at V, what is to the left of T?"),
+needed by left and right, and one **sentence**. Forms no operator answers are refused first,
+each with what to ask instead (negations, measurements, equal sizes, "the second largest", "in
+front of", "are there more X or Y", "every room", "where are the chairs"); noun phrases refuse
+colours, materials and states ("is the cup empty?").
 The sentences are tried in this order:
 
 1. which-of-two comparisons: "which is closer to C, A or B", "which of A and B is larger",
@@ -31,7 +33,8 @@ The sentences are tried in this order:
    (of the objects below X, the closest to it);
 7. counts: "how many X (are) REL Y", "how many X does the kitchen have";
 8. existence: "is there X REL Y", "are there any X", "is the X REL Y", "is the X large",
-   "does the room with Y have X".
+   "does the room with Y have X", and the workstation's commands "show me / find / highlight
+   X" (whether there are any, highlighted; "find the largest X" is the superlative).
 
 Noun phrases are in :mod:`clr3d_core.reason.phrases`. A question outside the grammar raises
 :class:`~clr3d_core.reason.phrases.ParseError` with examples of what can be asked.
@@ -56,6 +59,9 @@ _SUP = {p: r for r, ps in SUPERLATIVE_PHRASES.items() for p in ps}
 _COMP_RE = alternation(_COMP)
 _SUP_RE = alternation(_SUP)
 _GEN = r"(?:(?:object|thing|item|one|furniture|piece of furniture)s? )"
+# Commands of the workstation: "show me the chairs" is whether there are any, highlighted.
+_SHOW = (r"find me|find|show me|show|highlight|locate|point out|point to|point at|mark|select|"
+         r"look for|search for")
 
 _VIEW_PATTERNS = [re.compile(p) for p in (
     r"^(?:when |if |while )?(?:you are |you're |i am |you |i |we |one )?(?:viewing|looking at|"
@@ -85,6 +91,42 @@ _SIDE_OF_VIEW = re.compile(
     r"^(?P<pre>.+?) (?:on |to )?(?:the )?(?P<side>left|right) (?:hand side )?of (?P<t>.+?) "
     r"(?:, )?(?:when |if |as )?(?:it is |you are )?(?:viewed|seen|looked at|looking|watched) "
     r"from (?P<v>.+)$")
+# A viewer without a target ("seen from V, ...", "standing at V, ..."): the target is the object
+# whose side the rest names ("... is the lamp to the right of T?").
+_VIEWER_ONLY = (re.compile(
+    r"^(?:when |if |while )?(?:(?:as )?(?:seen|viewed|looking|viewing|watching|looked) )?from "
+    r"(?P<v>.+?) , (?P<rest>.+)$"), re.compile(
+    r"^(?:when |if |while )?(?:you are |you're |i am |you |i |one )?(?:standing|sitting|stand|"
+    r"sit) (?:at|by|on|next to|near|beside|in) (?P<v>.+?) , (?P<rest>.+)$"))
+# "..., (when) looking at T" after a viewer without a target: the target.
+_TARGET_AFTER = re.compile(r"^(?P<rest>.+?) (?:, )?(?:when |while |if )?(?:you are |you )?"
+                           r"(?:looking at|looking towards|looking toward|facing|look at|face) "
+                           r"(?P<t>(?:the|a|an|this|that) .+)$")
+# "(to / on) the left (hand side) of T" inside a sentence: T runs to the end or to a comma.
+_SIDE_OF = re.compile(r"(?:(?<= )|^)(?:on |to )?(?:the )?(?P<side>left|right)(?: hand side| side)? "
+                      r"of (?P<t>(?:the|a|an|this|that) [^,]+?)(?= ,|$)")
+
+
+def _side_of_target(s: str, view: tuple[NP, NP] | None, viewer: NP | None,
+                    question: str) -> tuple[str, tuple[NP, NP] | None]:
+    """Read "the left of T" in ``s`` against the viewpoint: with ``view`` (T, V) already given,
+    T must be its target and the phrase becomes "on the left"; with only a ``viewer`` V, T
+    becomes the target. Returns the sentence and the viewpoint."""
+    m = _SIDE_OF.search(s)
+    if m is None:
+        if viewer is not None:
+            raise ParseError(question, "say what is looked at from there: 'Viewing the tv from "
+                                       "the sofa, what is on the left?'")
+        return s, view
+    target = parse_np(m.group("t"), question)
+    if view is None:
+        if viewer is None:
+            return s, view
+        view = (target, viewer)
+    elif target != view[0]:
+        raise ParseError(question, "left and right are of the object looked at: 'Viewing the "
+                                   "tv from the sofa, what is on the left of the tv?'")
+    return f"{s[:m.start()]}on the {m.group('side')}{s[m.end():]}", view
 
 
 def _answer(c: ParseContext, node: int) -> Program:
@@ -325,7 +367,7 @@ def _superlative(s: str, c: ParseContext) -> Program | None:
                   r"(?P<kind>[a-z][a-z ]*?) (?P<rest>(?:is|are) .+)$", s)
     if of and not re.search(r" (?:and|or) ", of.group("kind")):
         s = f"which {of.group('kind')} {of.group('rest')}"  # "which of the chairs is ..."
-    m = re.match(r"^(?:what|which|name|identify|tell me)(?: object| thing| item| one)?"
+    m = re.match(rf"^(?:what|which|name|identify|tell me|{_SHOW})(?: object| thing| item| one)?"
                  r"(?: is| are| lies| sits| stands)? (?P<rest>.+)$", s)
     if not m:
         return None
@@ -489,12 +531,13 @@ def _count(s: str, c: ParseContext) -> Program | None:
 # 8. existence -------------------------------------------------------------------------------------
 
 _EXIST_LEAD = re.compile(
-    r"^(?:is there|are there|is there any|are there any|do you see|can you see|can you find|"
+    rf"^(?:is there|are there|is there any|are there any|do you see|can you see|can you find|"
     r"can i find|could you find|does there exist|do we have|have you seen|is there at least|"
     r"does the (?:scene|room|house) (?:have|contain|include)|do you notice|can you spot|"
     r"do you spot|are there some|does this (?:scene|room|house) (?:have|contain)|"
     r"is anything|is something|is there anything|is there something|are any|is any|"
-    r"does the scene have|would i find|will i find|exists?|can one find|is one able to find)"
+    r"does the scene have|would i find|will i find|exists?|can one find|is one able to find|"
+    rf"{_SHOW})"
     r" (?P<np>.+)$")
 
 
@@ -567,6 +610,9 @@ _REFUSALS: tuple[tuple[re.Pattern, str], ...] = tuple((re.compile(p), why) for p
      "sofa, what is on the left?')"),
     (r"^(?:are there|is there|do you see|can you see) (?:more|fewer|less) (?!.* than ).+ or .+$",
      "counts are compared as 'Are there more chairs than tables?'"),
+    (r"^where are\b",
+     "'where' is asked of one object ('Which room is the bed in?'); 'Show the chairs' highlights "
+     "them all"),
     (r"\b(?:every|each|all(?: the)?) rooms?\b",
      "questions about every room are asked as 'How many rooms have no chairs?' (0: every "
      "room has one) or 'How many rooms have chairs?'"),
@@ -608,6 +654,18 @@ def parse(question: str) -> Program:
             view = (parse_np(m.group("t"), question), parse_np(m.group("v"), question))
             s = strip_suffixes(m.group("rest").strip(" ,"))
             break
+    viewer = None
+    for p in _VIEWER_ONLY if view is None else ():
+        m = p.match(s)
+        if m:
+            viewer = parse_np(m.group("v"), question)
+            s = strip_suffixes(m.group("rest").strip(" ,"))
+            m = _TARGET_AFTER.match(s)
+            if m:  # "from the sofa, which object is furthest right when looking at the tv"
+                view, viewer = (parse_np(m.group("t"), question), viewer), None
+                s = m.group("rest")
+            break
+    s, view = _side_of_target(s, view, viewer, question)
     c = ParseContext(ProgramBuilder(), question, view)
     _refuse_unsupported(s, c)
     for sentence in _SENTENCES:
