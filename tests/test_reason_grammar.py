@@ -158,6 +158,8 @@ def test_room_types_versus_inside():
 def test_normalisation():
     assert normalize("  Can you tell me: what's ON the Table?? ") == "what is on the table"
     assert normalize("Is there a T.V. here?") == "is there a tv here"
+    assert normalize("how many chairs r there pls") == "how many chairs are there please"
+    assert parse("how many chairs r there").same_as(Program.from_text("COUNT(FILTER[chair]())"))
 
 
 THE = "GET_INSTANCE(FILTER[{}]())".format
@@ -288,6 +290,9 @@ def test_viewpoint_wordings(question):
      "left and right are of the object looked at"),
     ("From the sofa, what is on the left?", "say what is looked at from there"),
     ("Where are the chairs?", "'where' is asked of one object"),
+    ("How many legs does the table have?", "parts of objects ('legs') are not told apart"),
+    ("How many drawers does the dresser have?", "parts of objects ('drawers')"),
+    ("What are you seeing on the table?", "'you' does not say which object"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     with pytest.raises(ParseError) as err:
@@ -310,6 +315,11 @@ def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
 ])
 def test_commands_ask_whether_there_are_any_and_highlight_them(question, program):
     assert parse(question).same_as(Program.from_text(program)), parse(question)
+
+
+def test_a_part_word_inside_an_object_name_is_not_a_part():
+    assert parse("Is there a chest of drawers?").same_as(
+        Program.from_text("EXIST(FILTER[chest of drawers]())"))
 
 
 def test_viewpoint_side_of_the_target_is_the_plain_side():

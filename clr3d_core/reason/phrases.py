@@ -55,7 +55,8 @@ class ParseError(InputError):
 _CONTRACTIONS = (("what's", "what is"), ("there's", "there is"), ("where's", "where is"),
                  ("which's", "which is"), ("that's", "that is"), ("it's", "it is"),
                  ("don't", "do not"), ("doesn't", "does not"), ("aren't", "are not"),
-                 ("isn't", "is not"), ("how's", "how is"), ("whats", "what is"))
+                 ("isn't", "is not"), ("how's", "how is"), ("whats", "what is"),
+                 ("r", "are"), ("u", "you"), ("pls", "please"), ("plz", "please"))
 _PREFIXES = ("can you tell me", "could you tell me", "would you tell me", "please tell me",
              "could you please", "can you please", "would you please",
              "tell me", "please", "i want to know", "i would like to know", "do you know",
@@ -173,9 +174,15 @@ _UNSUPPORTED_DEGREES = frozenset(("taller", "tallest", "shorter", "shortest", "h
 _SUPERLATIVE_WORDS = frozenset(w for ps in SUPERLATIVE_PHRASES.values() for p in ps
                                for w in p.split() if w.endswith(("est", "most")) and w != "most")
 _PRONOUNS = frozenset(("this", "that", "these", "those", "it", "they", "them", "here",
-                      "there", "me", "you", "us", "i", "we", "myself"))
+                      "there"))
+_PERSONS = frozenset(("me", "you", "us", "i", "we", "myself"))
+"""Pronouns of people, never part of an object's name ("what are you seeing on the table")."""
 _PLACE_WORDS = frozenset(("corner", "corners", "middle", "centre", "center", "edge", "side"))
 """Heads that name a place in the room, not an object ("what is in the corner?")."""
+_PART_WORDS = frozenset(("leg", "drawer", "handle", "knob", "armrest", "backrest", "lid",
+                         "wheel", "tabletop", "table top", "headboard", "hinge"))
+"""Heads that name a part of an object ("how many legs does the table have?"): instances are
+whole objects, so a part is never found, and its text would be grounded as its object."""
 _PREPOSITIONS = frozenset(("of", "to", "from", "with", "by", "on", "in", "at", "for", "near",
                           "made", "under", "below", "above", "over", "beside", "behind",
                           "inside", "next", "between"))
@@ -294,12 +301,18 @@ def parse_np(text: str, q: str) -> NP:
         raise ParseError(q, NEGATIONS)
     if any(w in ("or", "and", ",", "nor") for w in head):
         raise ParseError(q, "ask about one kind of object at a time")
-    if len(head) == 1 and head[0] in _PRONOUNS:
-        raise ParseError(q, f"{head[0]!r} does not say which object: name it, as in 'What "
+    said = head[0] if len(head) == 1 and head[0] in _PRONOUNS else next(
+        (w for w in head if w in _PERSONS), None)
+    if said is not None:
+        raise ParseError(q, f"{said!r} does not say which object: name it, as in 'What "
                             f"type of room is the bed in?'")
     if len(head) == 1 and head[0] in _PLACE_WORDS:
         raise ParseError(q, f"the {head[0]} of the room is a place, not an object: ask what is "
                             f"close to an object ('What is next to the bed?')")
+    if singularize(" ".join(head)) in _PART_WORDS:
+        raise ParseError(q, f"parts of objects ({' '.join(head)!r}) are not told apart: CLR3D "
+                            f"finds whole objects; ask about those ('How many tables are "
+                            f"there?')")
     if any("'" in w for w in head):
         raise ParseError(q, "possessives are not understood: name the object and where it is "
                             "('Is there a pillow on the bed?')")
