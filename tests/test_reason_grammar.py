@@ -293,6 +293,9 @@ def test_viewpoint_wordings(question):
     ("How many legs does the table have?", "parts of objects ('legs') are not told apart"),
     ("How many drawers does the dresser have?", "parts of objects ('drawers')"),
     ("What are you seeing on the table?", "'you' does not say which object"),
+    ("Are all the chairs?", "say what all of them are"),
+    ("Is there a lamp in every bedroom?", "questions about every room"),
+    ("Do all kitchens have a fridge?", "questions about every room"),
 ])
 def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     with pytest.raises(ParseError) as err:
@@ -314,6 +317,24 @@ def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     ("Find the number of chairs", "COUNT(FILTER[chair]())"),
 ])
 def test_commands_ask_whether_there_are_any_and_highlight_them(question, program):
+    assert parse(question).same_as(Program.from_text(program)), parse(question)
+
+
+@pytest.mark.parametrize("question, program", [
+    ("Are all the chairs near the table?",
+     "EQUAL(COUNT_RELATION[close](FILTER[chair](), GET_INSTANCE(FILTER[table]())), "
+     "COUNT(FILTER[chair]()))"),
+    ("Are the chairs all near the table?",
+     "EQUAL(COUNT_RELATION[close](FILTER[chair](), GET_INSTANCE(FILTER[table]())), "
+     "COUNT(FILTER[chair]()))"),
+    ("Is every plant small?",
+     "EQUAL(COUNT_RELATION[small](FILTER[plant]()), COUNT(FILTER[plant]()))"),
+    ("Are all the books in the bedroom on the dresser?",
+     "EQUAL(COUNT_RELATION[on_top_of](FILTER[book](GET_ROOM_INSTANCE(FILTER_ROOM[bedroom,type]"
+     "())), GET_INSTANCE(FILTER[dresser]())), COUNT(FILTER[book](GET_ROOM_INSTANCE("
+     "FILTER_ROOM[bedroom,type]()))))"),
+])
+def test_every_one_is_two_equal_counts(question, program):
     assert parse(question).same_as(Program.from_text(program)), parse(question)
 
 

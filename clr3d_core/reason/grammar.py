@@ -9,8 +9,8 @@ when seen from V", or a viewer alone whose target is the object the sentence tak
 "seen from V, is the lamp to the right of T?", "standing at V, what is to the left of T?"),
 needed by left and right, and one **sentence**. Forms no operator answers are refused first,
 each with what to ask instead (negations, measurements, equal sizes, "the second largest", "in
-front of", "are there more X or Y", "every room", "where are the chairs"); noun phrases refuse
-colours, materials and states ("is the cup empty?").
+front of", "are there more X or Y", "every room" / "all bedrooms", "where are the chairs"); noun
+phrases refuse colours, materials and states ("is the cup empty?") and parts of objects ("legs").
 The sentences are tried in this order:
 
 1. which-of-two comparisons: "which is closer to C, A or B", "which of A and B is larger",
@@ -34,7 +34,9 @@ The sentences are tried in this order:
 7. counts: "how many X (are) REL Y", "how many X does the kitchen have";
 8. existence: "is there X REL Y", "are there any X", "is the X REL Y", "is the X large",
    "does the room with Y have X", and the workstation's commands "show me / find / highlight
-   X" (whether there are any, highlighted; "find the largest X" is the superlative).
+   X" (whether there are any, highlighted; "find the largest X" is the superlative);
+9. every one: "are all the chairs near the table", "is every plant small" (EQUAL of the two
+   counts).
 
 Noun phrases are in :mod:`clr3d_core.reason.phrases`. A question outside the grammar raises
 :class:`~clr3d_core.reason.phrases.ParseError` with examples of what can be asked.
@@ -46,7 +48,8 @@ import re
 from collections.abc import Callable
 
 from .builder import ProgramBuilder
-from .lexicon import COMPARATIVE_PHRASES, GENERIC_NOUNS, SIZE_WORDS, SUPERLATIVE_PHRASES
+from .lexicon import (COMPARATIVE_PHRASES, GENERIC_NOUNS, ROOM_WORDS, SIZE_WORDS,
+                      SUPERLATIVE_PHRASES)
 from .operators import ANY_ROOM
 from .phrases import (NEGATIONS, NP, WHOLE_SCENE_NOUNS, ParseContext, ParseError, alternation,
                       anchors_for, normalize, obj, objects, parse_np, room_type_of,
@@ -588,6 +591,30 @@ def _exist(s: str, c: ParseContext) -> Program | None:
     return None
 
 
+_EVERY = re.compile(r"^(?:are|is) (?:all of the|all the|all|every one of the|every|each of the|"
+                    r"each) (?P<np>.+)$|^are (?P<the>the|these|those) (?P<kind>[a-z][a-z ]*?) "
+                    r"(?:all|each) (?P<rest>.+)$")
+
+
+def _every(s: str, c: ParseContext) -> Program | None:
+    """"Are all the chairs near the table?", "is every lamp on a nightstand?", "are the plants
+    all small?": EQUAL(COUNT(those that are), COUNT(all of them)) (yes when there are none)."""
+    m = _EVERY.match(s)
+    if not m:
+        return None
+    text = m.group("np") or f"{m.group('kind')} {m.group('rest')}"
+    sm = re.match(rf"^(?P<np>.+?) (?:really |very )?(?P<size>{alternation(SIZE_WORDS)})"
+                  rf"(?: objects| things| ones| in size)?$", text)
+    np = parse_np(sm.group("np") if sm else text, c.q)
+    if sm:
+        np.size = SIZE_WORDS[sm.group("size")]
+    if np.concept is None or (np.size, np.relation, np.view) == (None, None, None):
+        raise ParseError(c.q, "say what all of them are: 'Are all the chairs near the "
+                              "table?', 'Are all the plants small?'")
+    every = c.b.count(objects(c, NP(concept=np.concept, room=np.room)))
+    return _answer(c, c.b.equal(c.b.count(objects(c, np)), every))
+
+
 # 0. forms no operator answers, each refused with what can be asked instead ---------------------
 
 _REFUSALS: tuple[tuple[re.Pattern, str], ...] = tuple((re.compile(p), why) for p, why in (
@@ -613,7 +640,7 @@ _REFUSALS: tuple[tuple[re.Pattern, str], ...] = tuple((re.compile(p), why) for p
     (r"^where are\b",
      "'where' is asked of one object ('Which room is the bed in?'); 'Show the chairs' highlights "
      "them all"),
-    (r"\b(?:every|each|all(?: the)?) rooms?\b",
+    (rf"\b(?:every|each|all(?: the)?) (?:[a-z]+ rooms?|rooms?|(?:{alternation(ROOM_WORDS)})s?)\b",
      "questions about every room are asked as 'How many rooms have no chairs?' (0: every "
      "room has one) or 'How many rooms have chairs?'"),
 ))
@@ -630,7 +657,7 @@ def _refuse_unsupported(s: str, c: ParseContext) -> None:
 
 _SENTENCES: tuple[Callable[[str, ParseContext], "Program | None"], ...] = (
     _which_of_two, _distance_yes_no, _count_compare, _size_compare, _rooms_sentence,
-    _superlative_identity, _superlative, _count, _support_query, _query, _exist)
+    _superlative_identity, _superlative, _count, _support_query, _query, _every, _exist)
 
 
 def parse(question: str) -> Program:
