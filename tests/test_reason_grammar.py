@@ -1,6 +1,7 @@
 """The grammar parser: every template, hand-written paraphrases, open vocabulary, errors."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -350,6 +351,28 @@ def test_viewpoint_side_of_the_target_is_the_plain_side():
               "Viewed from the bed, is the lamp to the right of the nightstand?",
               "Viewing the nightstand from the bed, is the lamp on the right?"):
         assert parse(q).same_as(Program.from_text(want)), (q, parse(q))
+
+
+def _readme_questions() -> tuple[list[str], list[str]]:
+    """The questions the README's "Asking questions" section says are read, and those it says
+    are refused."""
+    text = (Path(__file__).parents[1] / "README.md").read_text()
+    section = text.split("## Asking questions", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| ") and '"' in line]
+    refused = section.split("What no operator answers", 1)[1]
+    quoted = re.compile(r'"([^"]+)"')
+    read = [q for line in rows for q in quoted.findall(line)]
+    return read, [q for q in quoted.findall(refused) if q.endswith("?")]
+
+
+def test_the_readme_questions_are_read_and_the_refused_ones_refused():
+    read, refused = _readme_questions()
+    assert len(read) >= 25 and len(refused) >= 4
+    for question in read:
+        parse(question)  # a ParseError fails the test, naming the question
+    for question in refused:
+        with pytest.raises(ParseError):
+            parse(question)
 
 
 def test_template_count_and_families():
