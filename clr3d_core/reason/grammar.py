@@ -115,7 +115,7 @@ def _side_of_target(s: str, view: tuple[NP, NP] | None, viewer: NP | None,
     """Read "the left of T" in ``s`` against the viewpoint: with ``view`` (T, V) already given,
     T must be its target and the phrase becomes "on the left"; with only a ``viewer`` V, T
     becomes the target. Returns the sentence and the viewpoint."""
-    m = _SIDE_OF.search(s)
+    m = _SIDE_OF.search(s) if view is not None or viewer is not None else None
     if m is None:
         if viewer is not None:
             raise ParseError(question, "say what is looked at from there: 'Viewing the tv from "
@@ -123,8 +123,6 @@ def _side_of_target(s: str, view: tuple[NP, NP] | None, viewer: NP | None,
         return s, view
     target = parse_np(m.group("t"), question)
     if view is None:
-        if viewer is None:
-            return s, view
         view = (target, viewer)
     elif target != view[0]:
         raise ParseError(question, "left and right are of the object looked at: 'Viewing the "
