@@ -128,6 +128,20 @@ def test_ask_command_json_and_text(prepared, capsys):
     assert rc == 0 and "A: yes" in out.out and "A: no" in out.out
 
 
+def test_ask_command_takes_questions_after_options(prepared, capsys):
+    rc, out = _run(capsys, "ask", str(prepared.root), "--features", "semantic",
+                   "How many chairs are there?", "--json", "Is there a sofa?")
+    assert rc == 0
+    assert [a["answer"] for a in json.loads(out.out)["answers"]] == ["2", "yes"]
+    with pytest.raises(SystemExit) as exc:  # an unknown option is still refused
+        cli.main(["ask", str(prepared.root), "--features", "semantic", "Is there a sofa?",
+                  "--colour", "red"])
+    assert exc.value.code == 2 and "unrecognized arguments: --colour red" in \
+        capsys.readouterr().err
+    with pytest.raises(SystemExit):  # and so is a word after the options of other commands
+        cli.main(["info", str(prepared.root), "extra"])
+
+
 def test_ask_command_bad_question_exits_2_with_examples(prepared, capsys):
     rc, out = _run(capsys, "ask", str(prepared.root), "Why?", "--features", "semantic")
     assert rc == 2 and "look like" in out.err

@@ -117,4 +117,5 @@ def _describe(r: dict[str, Any]) -> str:
 
 COMMAND = Command(name="ask", help="answer questions about a scene folder (prepared first "
                                    "when needed)",
-                  add_arguments=_add_arguments, run=_run, describe=_describe)
+                  add_arguments=_add_arguments, run=_run, describe=_describe,
+                  rest="questions")

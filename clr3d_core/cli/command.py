@@ -25,6 +25,10 @@ class Command:
     run: Callable[[argparse.Namespace], Result]
     describe: Callable[[dict[str, Any]], str] | None = None
     json_output: bool = True
+    rest: str | None = None
+    """The destination of a last positional that takes any number of words (``nargs="*"``):
+    words given after an option ("clr3d ask SCENE --json 'How many chairs?'") join it, where
+    argparse alone would call them unrecognized."""
 
 
 class ProgressBar:

@@ -64,7 +64,14 @@ def build_parser(commands: list[Command]) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     commands = load_commands()
     parser = build_parser(commands)
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    rest = getattr(getattr(args, "_command", None), "rest", None)
+    if rest is not None:  # words after the options join the command's last positional
+        words = extra[:next((i for i, w in enumerate(extra) if w.startswith("-")), len(extra))]
+        setattr(args, rest, [*getattr(args, rest), *words])
+        extra = extra[len(words):]
+    if extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     if args.command is None:
