@@ -531,8 +531,12 @@ def _count(s: str, c: ParseContext) -> Program | None:
 
 # 8. existence -------------------------------------------------------------------------------------
 
+_SIZE_TAIL = (rf"(?:really |very )?(?P<size>{alternation(SIZE_WORDS)})(?: (?:object|thing|item|"
+              rf"one|piece of furniture)s?| in size)?")
+"""A size said after its object ("is the lamp (a) small (one)", "are all the plants small")."""
+
 _EXIST_LEAD = re.compile(
-    rf"^(?:is there|are there|is there any|are there any|do you see|can you see|can you find|"
+    r"^(?:is there|are there|is there any|are there any|do you see|can you see|can you find|"
     r"can i find|could you find|does there exist|do we have|have you seen|is there at least|"
     r"does the (?:scene|room|house) (?:have|contain|include)|do you notice|can you spot|"
     r"do you spot|are there some|does this (?:scene|room|house) (?:have|contain)|"
@@ -558,9 +562,7 @@ def _exist_np(np: NP, c: ParseContext) -> Program:
 
 
 def _exist(s: str, c: ParseContext) -> Program | None:
-    m = re.match(rf"^(?:is|are) (?P<a>(?:the|a|an|this|that) .+?) (?:a |an )?(?:really |very )?"
-                 rf"(?P<size>{alternation(SIZE_WORDS)})(?: object| thing| item| one| piece of "
-                 rf"furniture| in size)?$", s)
+    m = re.match(rf"^(?:is|are) (?P<a>(?:the|a|an|this|that) .+?) (?:a |an )?{_SIZE_TAIL}$", s)
     if m:
         np = parse_np(m.group("a"), c.q)
         if np.size is None:
@@ -590,7 +592,7 @@ def _exist(s: str, c: ParseContext) -> Program | None:
 
 
 _EVERY = re.compile(r"^(?:are|is) (?:all of the|all the|all|every one of the|every|each of the|"
-                    r"each) (?P<np>.+)$|^are (?P<the>the|these|those) (?P<kind>[a-z][a-z ]*?) "
+                    r"each) (?P<np>.+)$|^are (?:the|these|those) (?P<kind>[a-z][a-z ]*?) "
                     r"(?:all|each) (?P<rest>.+)$")
 
 
@@ -601,8 +603,7 @@ def _every(s: str, c: ParseContext) -> Program | None:
     if not m:
         return None
     text = m.group("np") or f"{m.group('kind')} {m.group('rest')}"
-    sm = re.match(rf"^(?P<np>.+?) (?:really |very )?(?P<size>{alternation(SIZE_WORDS)})"
-                  rf"(?: objects| things| ones| in size)?$", text)
+    sm = re.match(rf"^(?P<np>.+?) {_SIZE_TAIL}$", text)
     np = parse_np(sm.group("np") if sm else text, c.q)
     if sm:
         np.size = SIZE_WORDS[sm.group("size")]
