@@ -339,6 +339,19 @@ def test_every_one_is_two_equal_counts(question, program):
     assert parse(question).same_as(Program.from_text(program)), parse(question)
 
 
+@pytest.mark.parametrize("question, program", [
+    ("Count everything on the desk.", "COUNT(RELATION[on_top_of](GET_INSTANCE(FILTER[desk]())))"),
+    ("How many of the pictures are far from the sofa?",
+     "COUNT_RELATION[far](FILTER[picture](), GET_INSTANCE(FILTER[sofa]()))"),
+    ("Would you say the tv is smaller than the cabinet?",
+     "SMALLER_THAN(GET_INSTANCE(FILTER[tv]()), GET_INSTANCE(FILTER[cabinet]()))"),
+    ("Is it true that there are more desks compared to chairs?",
+     "LARGER_THAN(COUNT(FILTER[desk]()), COUNT(FILTER[chair]()))"),
+])
+def test_everything_how_many_of_statements_and_compared_to(question, program):
+    assert parse(question).same_as(Program.from_text(program)), parse(question)
+
+
 def test_a_part_word_inside_an_object_name_is_not_a_part():
     assert parse("Is there a chest of drawers?").same_as(
         Program.from_text("EXIST(FILTER[chest of drawers]())"))

@@ -189,7 +189,8 @@ def _distance_yes_no(s: str, c: ParseContext) -> Program | None:
 
 def _size_compare(s: str, c: ParseContext) -> Program | None:
     m = re.match(r"^(?:is|are) (?P<a>(?:the|a|an|this|that) .+?) (?P<cmp>larger|bigger|greater|"
-                 r"smaller|tinier|littler) (?:in size )?than (?P<b>.+)$", s)
+                 r"smaller|tinier|littler) (?:in size )?(?:than|compared to|compared with|in "
+                 r"comparison to|in comparison with) (?P<b>.+)$", s)
     if not m:
         return None
     a, b = obj(c, parse_np(m.group("a"), c.q)), obj(c, parse_np(m.group("b"), c.q))
@@ -233,7 +234,7 @@ def _count_compare(s: str, c: ParseContext) -> Program | None:
     pats = (
         r"^(?:are there|do you see|can you see|is there|does the (?:scene|house|room) "
         r"(?:have|contain)|do we have|are|does it have|have we got|can you find) "
-        r"(?P<cmp>more|fewer|less) (?P<a>.+?) than (?P<b>.+)$",
+        r"(?P<cmp>more|fewer|less) (?P<a>.+?) (?:than|compared to|compared with) (?P<b>.+)$",
         r"^is the (?:number|count|amount|total) of (?P<a>.+?) (?P<cmp>greater|larger|higher|"
         r"bigger|smaller|lower|less) than (?P<b>.+)$",
         r"^do (?P<a>.+?) (?P<cmp>outnumber) (?P<b>.+)$",
@@ -507,14 +508,15 @@ _COUNT_FILLERS = ("are there", "is there", "do you see", "can you see", "can be 
                   "are visible", "are present", "exist", "there are", "there is", "are",
                   "is", "in total", "altogether", "you can see", "can be found", "are found",
                   "are located", "are placed", "are sitting", "are standing", "are lying",
-                  "are kept", "are stored")
+                  "are kept", "are stored", "have been placed", "have been put", "have been left",
+                  "have been set")
 
 
 def _count(s: str, c: ParseContext) -> Program | None:
     m = _COUNT_LEAD.match(s)
     if not m:
         return None
-    rest = m.group("rest")
+    rest = re.sub(r"^of (?:the |all the |these |those )", "", m.group("rest"))  # "how many of"
     hm = re.match(r"^(?P<a>.+?) (?:does|do) (?P<r>(?:the|this) .+?) (?:have|contain|hold|"
                   r"include|have in it|have on it|have on top)(?P<on> on (?:it|top))?$", rest)
     if hm:

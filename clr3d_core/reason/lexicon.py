@@ -122,7 +122,7 @@ SIZE_WORDS = {"large": "large", "big": "large", "huge": "large", "small": "small
 """Adjectives for the unary relations large and small."""
 
 GENERIC_NOUNS = ("object", "objects", "thing", "things", "item", "items", "anything",
-                 "something", "one", "ones", "stuff")
+                 "something", "everything", "one", "ones", "stuff")
 """Nouns that mean "any instance" (no concept filter)."""
 
 ROOM_WORDS = ("kitchen", "bedroom", "bathroom", "office", "hallway", "study", "garage",

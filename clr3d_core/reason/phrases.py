@@ -68,8 +68,27 @@ _SUFFIXES = ("please", "in the scene", "in the house", "in this house", "in this
              "can you see", "do you see", "are there", "is there", "in there", "there")
 
 
+_STATEMENT_PREFIXES = ("would you say that", "would you say", "do you think that",
+                       "do you think", "is it true that", "is it the case that")
+"""Prefixes before a statement ("would you say the tv is smaller than the cabinet"): the
+statement is asked as its question ("is the tv smaller than the cabinet")."""
+
+
+def _as_question(statement: str) -> str:
+    """"the tv is smaller than X" -> "is the tv smaller than X"; "there are chairs" -> "are
+    there chairs"; anything else unchanged."""
+    m = re.match(r"^(?:(?P<there>there) (?P<v0>is|are)|(?P<np>(?:the|a|an|all the|every) .+?) "
+                 r"(?P<v>is|are)) (?P<rest>.+)$", statement)
+    if m is None:
+        return statement
+    if m.group("there"):
+        return f"{m.group('v0')} there {m.group('rest')}"
+    return f"{m.group('v')} {m.group('np')} {m.group('rest')}"
+
+
 def normalize(question: str) -> str:
-    """Lower case, punctuation off (commas kept as " , "), contractions expanded."""
+    """Lower case, punctuation off (commas kept as " , "), contractions expanded, a statement
+    after "would you say" asked as its question."""
     s = question.lower().replace("\u2019", "'").replace("-", " ")
     s = re.sub(r"\b([a-z])\.([a-z])\.?(?![a-z])", r"\1\2", s)  # "t.v." -> "tv"
     for a, b in _CONTRACTIONS:
@@ -84,6 +103,10 @@ def normalize(question: str) -> str:
         for p in _PREFIXES:
             if s.startswith(p + " "):
                 s, changed = s[len(p) + 1:].lstrip(" ,"), True
+    for p in _STATEMENT_PREFIXES:
+        if s.startswith(p + " "):
+            s = _as_question(s[len(p) + 1:].lstrip(" ,"))
+            break
     return s.strip(" ,")
 
 
