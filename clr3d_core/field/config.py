@@ -100,14 +100,19 @@ class FieldConfig:
 # otherwise no sample would get a colour, and no gradient would reach either grid. Its
 # occupancy threshold is above alpha_init: nodes no ray has made denser (outside the room,
 # behind walls) and free space are skipped from the first refresh on (RGB-only fits start with
-# every node occupied).
+# every node occupied). The fast RGB-only fit's total-variation weight is 300 times the
+# depth-guided one (1e-5): without depth, the fit explains its training views with fog in free
+# space, which held-out views see from elsewhere (`clr3d bench fit ROOM --rgb-only --threads 2`,
+# two generated rooms of 100 views at 256x256, seeds 0 and 1: held-out PSNR 23.95 -> 26.39 and
+# 25.47 -> 25.70 dB from tv_weight 1e-4 to 3e-3, median depth error 0.64 -> 0.42 and 0.55 ->
+# 0.37 m; at 1e-2 the first room gave 26.31 dB and no iso-surface to mesh).
 PRESETS: dict[str, tuple[FieldConfig, FieldConfig]] = {
     "fast": (
         FieldConfig(voxel_size=0.04, iterations=500, rays_per_step=8192),
         FieldConfig(voxel_size=0.06, coarse_levels=1, upsample_at=(1000,), shrink_at=(150,),
                     colour_mode="rgb", occupancy_threshold=1e-3, alpha_init=1e-4,
                     fast_alpha_threshold=1e-7, far=4.0, iterations=2000,
-                    rays_per_step=2048, tv_weight=1e-4, occupancy_every=100),
+                    rays_per_step=2048, tv_weight=3e-3, occupancy_every=100),
     ),
     "quality": (
         FieldConfig(voxel_size=0.025, iterations=2000, rays_per_step=8192, colour_mode="mlp"),
