@@ -21,6 +21,7 @@ def test_examples_of_a_scene_parse_and_are_answered_on_its_scene_graph():
             "QUERY"} <= ops
     assert any(q.startswith("Viewing the tv from the sofa") for q in questions), questions
     assert "How many chairs are there?" in questions  # the most frequent label is counted
+    assert any(q.startswith("Are all the chairs close to the") for q in questions), questions
 
 
 def test_examples_leave_out_forms_the_scene_cannot_fill():
