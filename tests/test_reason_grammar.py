@@ -24,6 +24,11 @@ def generated():
             + generate_questions(living_room(), np.random.default_rng(4)))
 
 
+def _parses_to(question: str, program: str) -> None:
+    got = parse(question)
+    assert got.same_as(Program.from_text(program)), got
+
+
 def test_every_generated_question_parses_to_its_program(generated):
     assert len({q.template for q in generated}) >= 40
     wrong = [(q.question, str(parse(q.question)), str(q.program)) for q in generated
@@ -138,7 +143,7 @@ def test_counting_rooms_of_a_type():
      "QUERY[category](RELATION_MOST[far](GET_INSTANCE(FILTER[dresser]())))"),
 ])
 def test_superlatives_among_one_kind_or_place(question, program):
-    assert parse(question).same_as(Program.from_text(program)), parse(question)
+    _parses_to(question, program)
 
 
 def test_what_an_object_stands_on_is_the_closest_object_below_it():
@@ -213,7 +218,7 @@ THE = "GET_INSTANCE(FILTER[{}]())".format
      "GET_INSTANCE(FILTER[table]()))"),
 ])
 def test_yes_no_comparisons_equal_counts_and_rooms_in_descriptions(question, program):
-    assert parse(question).same_as(Program.from_text(program)), parse(question)
+    _parses_to(question, program)
 
 
 @pytest.mark.parametrize("question", [
@@ -318,7 +323,7 @@ def test_unparseable_questions_get_a_clear_message_with_examples(question, why):
     ("Find the number of chairs", "COUNT(FILTER[chair]())"),
 ])
 def test_commands_ask_whether_there_are_any_and_highlight_them(question, program):
-    assert parse(question).same_as(Program.from_text(program)), parse(question)
+    _parses_to(question, program)
 
 
 @pytest.mark.parametrize("question, program", [
@@ -336,7 +341,7 @@ def test_commands_ask_whether_there_are_any_and_highlight_them(question, program
      "FILTER_ROOM[bedroom,type]()))))"),
 ])
 def test_every_one_is_two_equal_counts(question, program):
-    assert parse(question).same_as(Program.from_text(program)), parse(question)
+    _parses_to(question, program)
 
 
 @pytest.mark.parametrize("question, program", [
@@ -349,7 +354,7 @@ def test_every_one_is_two_equal_counts(question, program):
      "LARGER_THAN(COUNT(FILTER[desk]()), COUNT(FILTER[chair]()))"),
 ])
 def test_everything_how_many_of_statements_and_compared_to(question, program):
-    assert parse(question).same_as(Program.from_text(program)), parse(question)
+    _parses_to(question, program)
 
 
 def test_a_part_word_inside_an_object_name_is_not_a_part():
