@@ -44,7 +44,7 @@ def example_questions(labels: Sequence[str], room_types: Sequence[str] = ()) -> 
         other = next((w for w in by_count if w != a), None)
         if other is not None:
             out.append(f"Is there {article(other)} close to the {a}?")
-        if by_count[0] != a and counts[by_count[0]] > 1:
+        if counts[by_count[0]] > 1:  # so not the one-off label a
             out.append(f"Are all the {pluralize(by_count[0])} close to the {a}?")
     if len(unique) >= 2:
         viewer = next((w for w in VIEWERS if w in unique), unique[1])
