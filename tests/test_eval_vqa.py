@@ -76,3 +76,39 @@ def test_eval_command_json_and_refusals(dataset, tmp_path, capsys):
 def test_a_split_without_questions_is_refused(dataset):
     with pytest.raises(InputError, match="no split"):
         evaluate_dataset(dataset, EvalConfig(split="nosuchsplit", rows=("Q-type (freq.)",)))
+
+
+def test_several_datasets_pool_into_one_table(dataset, tmp_path, capsys):
+    from clr3d_core.eval.vqa import evaluate_datasets
+
+    other = tmp_path / "other"
+    assert cli.main(["dataset", str(other), "--scenes", "3", "--level", "single-room", "--seed",
+                     "47", "--views", "6", "--size", "40x30"]) == 0
+    capsys.readouterr()
+    cfg = EvalConfig(rows=("Q-type (freq.)", "CLR3D w/ instance"))
+    one, two = evaluate_dataset(dataset, cfg), evaluate_dataset(other, cfg)
+    both = evaluate_datasets([dataset, other], cfg)
+    assert both["n_questions"] == one["n_questions"] + two["n_questions"]
+    assert both["n_scenes"] == one["n_scenes"] + two["n_scenes"]
+    assert both["datasets"] == [str(dataset), str(other)]
+    # each dataset's baseline answers are its own; the table is over every question at once
+    answers = both["answers"]
+    assert [a["answers"] for a in answers] == [a["answers"] for a in one["answers"]
+                                               + two["answers"]]
+    right = sum(a["answers"]["Q-type (freq.)"] == a["truth"] for a in answers)
+    assert abs(100.0 * right / len(answers) - both["rows"]["Q-type (freq.)"]["overall"]) < 0.01
+    assert both["rows"]["CLR3D w/ instance"]["overall"] == 100.0
+    assert {a["dataset"] for a in answers} == {str(dataset), str(other)}
+    assert set(both["per_scene"]) == ({f"ds/{s}" for s in one["per_scene"]}
+                                      | {f"other/{s}" for s in two["per_scene"]})
+    assert "of 2 datasets" in format_table(both) and "datasets" not in format_table(one)
+    # one dataset: exactly the single-dataset result
+    assert evaluate_datasets([dataset], cfg) == one
+    rc = cli.main(["eval", str(dataset), str(other), "--rows", "Q-type (freq.)", "--json"])
+    r = json.loads(capsys.readouterr().out)
+    assert rc == 0 and r["n_questions"] == both["n_questions"]
+    assert r["rows"]["Q-type (freq.)"] == both["rows"]["Q-type (freq.)"]
+    rc = cli.main(["eval", str(dataset), str(other), "--bias"])
+    assert rc == 2 and "one dataset" in capsys.readouterr().err
+    rc = cli.main(["eval", str(dataset), str(tmp_path / "missing"), "--rows", "Q-type (freq.)"])
+    assert rc == 2 and "splits.json" in capsys.readouterr().err

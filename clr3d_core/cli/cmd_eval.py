@@ -1,4 +1,6 @@
-"""``clr3d eval DATASET``: question-answering accuracy per family, the paper's Table 1 layout.
+"""``clr3d eval DATASET [DATASET ...]``: question-answering accuracy per family, the paper's
+Table 1 layout; several datasets are pooled into one table over all their questions of the split
+(:func:`~clr3d_core.eval.vqa.evaluate_datasets`).
 
 Every scene of the split is prepared first when needed (field fitted with the ``fast`` preset,
 pixel features fused, instances and rooms segmented; cached in the scene folder), so a first run
@@ -20,7 +22,10 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     from ..reason.parsers import parsers
     from ..reason.relations import relation_backends
 
-    p.add_argument("dataset", help="a dataset folder made by 'clr3d dataset'")
+    p.add_argument("dataset", nargs="+",
+                   help="a dataset folder made by 'clr3d dataset'; several are pooled into one "
+                        "table over all their questions of the split (a few test rooms leave a "
+                        "family's figure to a handful of objects)")
     p.add_argument("--split", default="test", help="split to evaluate (default test)")
     p.add_argument("--features", default="lseg", choices=("lseg", "semantic"),
                    help="pixel features of the 'CLR3D' row (default lseg)")
@@ -34,7 +39,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--unseen", action="store_true",
                    help="use questions_unseen.json (test concepts replaced by synonyms)")
     p.add_argument("--max-scenes", type=int, default=0, metavar="N",
-                   help="only the first N scenes of the split (0: all)")
+                   help="only the first N scenes of the split of each dataset (0: all)")
     p.add_argument("--preset", default="fast", help="field preset for scenes without a field")
     p.add_argument("--iterations", type=int, default=None, metavar="N",
                    help="override the preset's optimisation steps when fitting")
@@ -52,8 +57,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 def _run(args: argparse.Namespace) -> dict[str, Any]:
     from pathlib import Path
 
-    from ..errors import OutputExistsError
-    from ..eval.vqa import EvalConfig, evaluate_dataset
+    from ..errors import InputError, OutputExistsError
+    from ..eval.vqa import EvalConfig, evaluate_datasets
     from ..storage import write_json
 
     for path, flag in ((args.out, "--out"), (args.answers, "--answers")):
@@ -62,7 +67,9 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     if args.bias:
         from ..eval.vqa import bias_report
 
-        result = bias_report(args.dataset, args.split, args.unseen)
+        if len(args.dataset) > 1:
+            raise InputError("--bias reports on one dataset; give one folder")
+        result = bias_report(args.dataset[0], args.split, args.unseen)
         if args.out:
             write_json(args.out, result)
         return result
@@ -72,7 +79,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
                      max_scenes=args.max_scenes, preset=args.preset,
                      iterations=args.iterations)
     with ProgressBar("scenes", enabled=not getattr(args, "json", False)) as bar:
-        result = evaluate_dataset(args.dataset, cfg, progress=bar)
+        result = evaluate_datasets(args.dataset, cfg, progress=bar)
     answers = result.pop("answers")
     if args.answers:
         write_json(args.answers, answers)

@@ -139,51 +139,95 @@ def evaluate_dataset(dataset: str | Path, cfg: EvalConfig | None = None,
     ``answers`` holds, per question in scene order, ``{"scene_id", "question", "family",
     "template", "truth", "answers": {row: answer}}`` (what ``clr3d eval --answers`` writes).
     """
-    from ..datagen.dataset import dataset_scene_dirs
+    return evaluate_datasets([dataset], cfg, progress, cancel, scene_rows)
+
+
+def evaluate_datasets(datasets: Sequence[str | Path], cfg: EvalConfig | None = None,
+                      progress: Progress | None = None, cancel: CancelToken | None = None,
+                      scene_rows: Callable[..., dict[str, list[str]]] = scene_predictions
+                      ) -> dict:
+    """Table 1 on ``cfg.split`` of several datasets pooled into one table: a split of a few
+    scenes leaves a family's figure to a handful of objects, and pooling the test splits of
+    several datasets measures the same method on more of them.
+
+    Each dataset is read as :func:`evaluate_dataset` reads one (its question-only baselines
+    fitted on its own ``train`` questions, ``cfg.max_scenes`` scenes of it at most); the table
+    is then taken over all their questions together. With one dataset the result is exactly
+    :func:`evaluate_dataset`'s. With several, ``per_scene`` is keyed by
+    ``"<dataset folder name>/<scene_id>"``, each entry of ``answers`` also names its
+    ``dataset``, and ``datasets`` lists the folders.
+    """
     from ..reason.baselines import accuracy_by_family
 
     cfg = cfg or EvalConfig()
-    scenes = dataset_scene_dirs(dataset, (cfg.split,))
-    questions = dataset_questions(dataset, cfg.unseen)
-    if cfg.max_scenes:
-        scenes = scenes[:cfg.max_scenes]
-    by_scene: dict[str, list] = defaultdict(list)
-    for q in questions:
-        if q.split == cfg.split:
-            by_scene[q.scene_id].append(q)
-    scenes = [s for s in scenes if by_scene.get(s.name)]
-    if not scenes:
-        raise InputError(f"no questions of split {cfg.split!r} for its scenes",
-                         Path(dataset) / "splits.json")
-    test = [q for s in scenes for q in by_scene[s.name]]
-    train = [q for q in questions if q.split == "train"] or test
-    predictions = _question_only_rows(cfg.rows, train, test)
+    if not datasets:
+        raise InputError("give at least one dataset folder")
+    pooled = len(datasets) > 1
+    parts = [_split_questions(d, cfg) for d in datasets]
+    total = sum(len(scenes) for scenes, _ in parts)
+    test: list = []
+    sources: list[str] = []
+    predictions: dict[str, list[str]] = defaultdict(list)
     per_scene: dict[str, dict[str, float]] = {}
-    scene_answers: dict[str, list[str]] = defaultdict(list)
     wanted = [r for r in cfg.rows if r in SCENE_ROWS]
-    for k, scene in enumerate(scenes):
-        report(progress, k, len(scenes), scene.name)
-        qs = by_scene[scene.name]
-        answers = scene_rows(scene, qs, wanted, features=cfg.features, parser=cfg.parser,
-                             relations=cfg.relations, preset=cfg.preset,
-                             iterations=cfg.iterations, cancel=cancel)
-        per_scene[scene.name] = {}
-        for row in wanted:
-            scene_answers[row] += answers[row]
-            per_scene[scene.name][row] = accuracy_by_family(qs, answers[row])["overall"]
-    report(progress, len(scenes), len(scenes), "done")
-    predictions.update(scene_answers)
+    k = 0
+    for dataset, (scenes, questions) in zip(datasets, parts):
+        by_scene: dict[str, list] = defaultdict(list)
+        for q in questions:
+            if q.split == cfg.split:
+                by_scene[q.scene_id].append(q)
+        part = [q for s in scenes for q in by_scene[s.name]]
+        train = [q for q in questions if q.split == "train"] or part
+        for row, answers in _question_only_rows(cfg.rows, train, part).items():
+            predictions[row] += answers
+        for scene in scenes:
+            report(progress, k, total, scene.name)
+            k += 1
+            qs = by_scene[scene.name]
+            answers = scene_rows(scene, qs, wanted, features=cfg.features, parser=cfg.parser,
+                                 relations=cfg.relations, preset=cfg.preset,
+                                 iterations=cfg.iterations, cancel=cancel)
+            key = f"{Path(dataset).name}/{scene.name}" if pooled else scene.name
+            per_scene[key] = {}
+            for row in wanted:
+                predictions[row] += answers[row]
+                per_scene[key][row] = accuracy_by_family(qs, answers[row])["overall"]
+        test += part
+        sources += [str(dataset)] * len(part)
+    report(progress, total, total, "done")
     table = {row: _columns(accuracy_by_family(test, predictions[row]))
              for row in cfg.rows if row in predictions}
     families = {c: sum(1 for q in test if q.family_name == c) for c in COLUMNS[:-1]}
     answers = [{"scene_id": q.scene_id, "question": q.question, "family": q.family_name,
                 "template": q.template, "truth": q.answer,
-                "answers": {row: predictions[row][k] for row in table}}
-               for k, q in enumerate(test)]
-    return {"rows": table, "n_questions": len(test), "n_scenes": len(scenes),
-            "questions_per_family": families, "split": cfg.split, "features": cfg.features,
-            "parser": cfg.parser, "relations": cfg.relations, "unseen": cfg.unseen,
-            "per_scene": per_scene, "answers": answers}
+                "answers": {row: predictions[row][i] for row in table},
+                **({"dataset": sources[i]} if pooled else {})}
+               for i, q in enumerate(test)]
+    result = {"rows": table, "n_questions": len(test), "n_scenes": total,
+              "questions_per_family": families, "split": cfg.split, "features": cfg.features,
+              "parser": cfg.parser, "relations": cfg.relations, "unseen": cfg.unseen,
+              "per_scene": per_scene, "answers": answers}
+    if pooled:
+        result["datasets"] = [str(d) for d in datasets]
+    return result
+
+
+def _split_questions(dataset: str | Path, cfg: EvalConfig) -> tuple[list[Path], list]:
+    """The scenes of ``cfg.split`` of ``dataset`` that have questions (at most
+    ``cfg.max_scenes`` of them) and every question of the dataset; InputError naming its
+    ``splits.json`` when the split has no question."""
+    from ..datagen.dataset import dataset_scene_dirs
+
+    scenes = dataset_scene_dirs(dataset, (cfg.split,))
+    questions = dataset_questions(dataset, cfg.unseen)
+    if cfg.max_scenes:
+        scenes = scenes[:cfg.max_scenes]
+    asked = {q.scene_id for q in questions if q.split == cfg.split}
+    scenes = [s for s in scenes if s.name in asked]
+    if not scenes:
+        raise InputError(f"no questions of split {cfg.split!r} for its scenes",
+                         Path(dataset) / "splits.json")
+    return scenes, questions
 
 
 def _columns(acc: dict[str, float]) -> dict[str, float | None]:
@@ -199,11 +243,12 @@ def format_table(result: dict) -> str:
     for row, cols in result["rows"].items():
         cells = "".join(f"{'-' if v is None else f'{v:.1f}':>12s}" for v in cols.values())
         lines.append(f"{row:{width}s}{cells}")
-    n = result["questions_per_family"]
-    lines.append(f"{result['n_questions']} questions ({', '.join(f'{v} {k}' for k, v in n.items())})"
-                 f" on {result['n_scenes']} {result['split']} scenes; features "
-                 f"{result['features']}, parser {result['parser']}, relations "
-                 f"{result['relations']}{', unseen concepts' if result['unseen'] else ''}")
+    n = ", ".join(f"{v} {k}" for k, v in result["questions_per_family"].items())
+    pooled = f" of {len(result['datasets'])} datasets" if "datasets" in result else ""
+    lines.append(f"{result['n_questions']} questions ({n}) on {result['n_scenes']} "
+                 f"{result['split']} scenes{pooled}; features {result['features']}, parser "
+                 f"{result['parser']}, relations {result['relations']}"
+                 f"{', unseen concepts' if result['unseen'] else ''}")
     return "\n".join(lines)
 
 
