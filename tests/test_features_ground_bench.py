@@ -109,3 +109,19 @@ def test_nearest_labels_stop_at_one_and_a_half_voxels():
     assert labels.tolist() == [3, 7, -1] and near[:2].tolist() == [0, 1]
     empty, _ = _nearest_labels(np.zeros((0, 3)), np.zeros(0, np.int64), pts, voxel=0.1)
     assert empty.tolist() == [-1, -1, -1]
+
+
+@pytest.mark.slow
+def test_bench_ground_scores_several_datasets_as_one_set_of_scenes(dataset, tmp_path, capsys):
+    one = _bench(capsys, dataset, "--features", "semantic", "--iterations", "2")
+    twin = tmp_path / "twin"
+    shutil.copytree(dataset, twin, symlinks=True)
+    both = _bench(capsys, dataset, twin, "--features", "semantic", "--iterations", "2")
+    assert both["scenes"] == 2 * one["scenes"]
+    assert [s["dataset"] for s in both["per_scene"]] == [str(dataset), str(twin)]
+    # the same scene twice: every confusion doubles, so every IoU stays what it was
+    assert both["miou_3d"] == pytest.approx(one["miou_3d"])
+    assert both["miou_2d"] == pytest.approx(one["miou_2d"])
+    assert both["synonym_pairs"] == 2 * one["synonym_pairs"]
+    assert main(["bench", "ground", str(dataset), str(tmp_path / "none")]) == 2
+    assert "splits.json" in capsys.readouterr().err

@@ -1,6 +1,7 @@
-"""``clr3d bench ground DATASET``: concept grounding on held-out scenes.
+"""``clr3d bench ground DATASET [DATASET ...]``: concept grounding on held-out scenes.
 
-For every scene of ``--split`` (default test) of a dataset made by ``clr3d dataset``: the
+For every scene of ``--split`` (default test) of the datasets made by ``clr3d dataset`` (several
+are scored as one set of scenes: the figures below sum over all their scenes): the
 scene's field (its checkpoint, or fitted with ``--preset``: ``fast`` by default, 4 cm voxels;
 ``quality``, 2.5 cm; ``--iterations`` cuts the preset's steps) and the per-pixel features of
 ``--features`` fused into it (:func:`clr3d_core.grounding.scene_features.scene_features`) and
@@ -53,8 +54,8 @@ Figures (JSON keys):
   vocabulary (the label's text no longer helps).
 * ``ms_per_concept``: median time of grounding one typed concept (the synonyms: text embedding
   plus scoring every voxel) on a prepared scene.
-* ``per_scene``: each scene's voxel size, where its field came from, the seconds spent loading or
-  fitting the field and building the grounding features, and its voxel counts;
+* ``per_scene``: each scene's dataset, voxel size, where its field came from, the seconds spent
+  loading or fitting the field and building the grounding features, and its voxel counts;
   ``peak_rss_mb``: the process's peak resident memory.
 """
 
@@ -74,7 +75,10 @@ log = logging.getLogger(__name__)
 
 
 def _add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("dataset", help="dataset folder made by 'clr3d dataset' (splits.json)")
+    parser.add_argument("dataset", nargs="+",
+                        help="dataset folder made by 'clr3d dataset' (splits.json); several are "
+                             "scored together, their scenes' confusions summed (a few held-out "
+                             "rooms leave a category's IoU to one or two objects)")
     parser.add_argument("--split", default="test", choices=("train", "val", "test"),
                         help="scenes to score (default test)")
     parser.add_argument("--features", default="lseg", choices=("lseg", "semantic"),
@@ -92,7 +96,8 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="CPU threads of torch and of numpy's BLAS (default: their "
                              "choice)")
     parser.add_argument("--max-scenes", type=int, default=0,
-                        help="score only the first N scenes of the split (0: all)")
+                        help="score only the first N scenes of the split of each dataset "
+                             "(0: all)")
     parser.add_argument("--pooling", default="superpoints", choices=("superpoints", "voxel"),
                         help="3D labels from features pooled over superpoints (default) or "
                              "per voxel")
@@ -216,11 +221,12 @@ def _score(args: argparse.Namespace) -> dict[str, Any]:
 
     if args.every < 1:
         raise InputError(f"--every must be at least 1, got {args.every}")
-    scenes = dataset_scene_dirs(args.dataset, (args.split,))
-    if args.max_scenes:
-        scenes = scenes[:args.max_scenes]
-    if not scenes:
-        raise InputError(f"split {args.split!r} has no scene", Path(args.dataset))
+    scenes = []
+    for dataset in args.dataset:
+        in_split = dataset_scene_dirs(dataset, (args.split,))
+        if not in_split:
+            raise InputError(f"split {args.split!r} has no scene", Path(dataset))
+        scenes += in_split[:args.max_scenes] if args.max_scenes else in_split
     ext = get_extractor(args.features, stride=args.stride)
     vocab = list(default_vocabulary())
     k = len(vocab)
@@ -281,7 +287,8 @@ def _score(args: argparse.Namespace) -> dict[str, Any]:
             best = vocab[int(np.bincount(found, minlength=k).argmax())] if len(found) else ""
             syn_results.append({**r, "scene": path.name, "swap_top1": r["top1"],
                                 "top1": best == r["label"], "grounded": best or "nothing"})
-        per_scene.append({"scene": path.name, "voxel_m": float(voxel), "field": field_note,
+        per_scene.append({"scene": path.name, "dataset": str(path.parent.parent),
+                          "voxel_m": float(voxel), "field": field_note,
                           "field_seconds": round(t_features - t_field, 1),
                           "features_seconds": round(t_done - t_features, 1),
                           "voxels": int(len(points)), "labelled_voxels": int(keep.sum())})
