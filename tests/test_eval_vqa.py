@@ -1,6 +1,7 @@
 """``clr3d eval``: the Table 1 layout on a tiny generated dataset."""
 
 import json
+import shutil
 
 import pytest
 
@@ -99,9 +100,13 @@ def test_several_datasets_pool_into_one_table(dataset, tmp_path, capsys):
     assert abs(100.0 * right / len(answers) - both["rows"]["Q-type (freq.)"]["overall"]) < 0.01
     assert both["rows"]["CLR3D w/ instance"]["overall"] == 100.0
     assert {a["dataset"] for a in answers} == {str(dataset), str(other)}
-    assert set(both["per_scene"]) == ({f"ds/{s}" for s in one["per_scene"]}
-                                      | {f"other/{s}" for s in two["per_scene"]})
+    assert set(both["per_scene"]) == ({f"{dataset}/{s}" for s in one["per_scene"]}
+                                      | {f"{other}/{s}" for s in two["per_scene"]})
     assert "of 2 datasets" in format_table(both) and "datasets" not in format_table(one)
+    namesake = tmp_path / "x" / dataset.name  # another folder of the same name
+    shutil.copytree(other, namesake)
+    apart = evaluate_datasets([dataset, namesake], cfg)["per_scene"]
+    assert len(apart) == len(one["per_scene"]) + len(two["per_scene"])
     # one dataset: exactly the single-dataset result
     assert evaluate_datasets([dataset], cfg) == one
     rc = cli.main(["eval", str(dataset), str(other), "--rows", "Q-type (freq.)", "--json"])

@@ -154,7 +154,8 @@ def evaluate_datasets(datasets: Sequence[str | Path], cfg: EvalConfig | None = N
     fitted on its own ``train`` questions, ``cfg.max_scenes`` scenes of it at most); the table
     is then taken over all their questions together. With one dataset the result is exactly
     :func:`evaluate_dataset`'s. With several, ``per_scene`` is keyed by
-    ``"<dataset folder name>/<scene_id>"``, each entry of ``answers`` also names its
+    ``"<dataset as given>/<scene_id>"`` (two folders of one name stay apart), each entry of
+    ``answers`` also names its
     ``dataset``, and ``datasets`` lists the folders.
     """
     from ..reason.baselines import accuracy_by_family
@@ -187,7 +188,7 @@ def evaluate_datasets(datasets: Sequence[str | Path], cfg: EvalConfig | None = N
             answers = scene_rows(scene, qs, wanted, features=cfg.features, parser=cfg.parser,
                                  relations=cfg.relations, preset=cfg.preset,
                                  iterations=cfg.iterations, cancel=cancel)
-            key = f"{Path(dataset).name}/{scene.name}" if pooled else scene.name
+            key = f"{dataset}/{scene.name}" if pooled else scene.name
             per_scene[key] = {}
             for row in wanted:
                 predictions[row] += answers[row]
