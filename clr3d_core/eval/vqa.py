@@ -155,8 +155,7 @@ def evaluate_datasets(datasets: Sequence[str | Path], cfg: EvalConfig | None = N
     is then taken over all their questions together. With one dataset the result is exactly
     :func:`evaluate_dataset`'s. With several, ``per_scene`` is keyed by
     ``"<dataset as given>/<scene_id>"`` (two folders of one name stay apart), each entry of
-    ``answers`` also names its
-    ``dataset``, and ``datasets`` lists the folders.
+    ``answers`` also names its ``dataset``, and ``datasets`` lists the folders.
     """
     from ..reason.baselines import accuracy_by_family
 
@@ -165,21 +164,16 @@ def evaluate_datasets(datasets: Sequence[str | Path], cfg: EvalConfig | None = N
         raise InputError("give at least one dataset folder")
     pooled = len(datasets) > 1
     parts = [_split_questions(d, cfg) for d in datasets]
-    total = sum(len(scenes) for scenes, _ in parts)
+    total = sum(len(scenes) for scenes, _, _ in parts)
     test: list = []
     sources: list[str] = []
     predictions: dict[str, list[str]] = defaultdict(list)
     per_scene: dict[str, dict[str, float]] = {}
     wanted = [r for r in cfg.rows if r in SCENE_ROWS]
     k = 0
-    for dataset, (scenes, questions) in zip(datasets, parts):
-        by_scene: dict[str, list] = defaultdict(list)
-        for q in questions:
-            if q.split == cfg.split:
-                by_scene[q.scene_id].append(q)
+    for dataset, (scenes, by_scene, train) in zip(datasets, parts):
         part = [q for s in scenes for q in by_scene[s.name]]
-        train = [q for q in questions if q.split == "train"] or part
-        for row, answers in _question_only_rows(cfg.rows, train, part).items():
+        for row, answers in _question_only_rows(cfg.rows, train or part, part).items():
             predictions[row] += answers
         for scene in scenes:
             report(progress, k, total, scene.name)
@@ -213,22 +207,26 @@ def evaluate_datasets(datasets: Sequence[str | Path], cfg: EvalConfig | None = N
     return result
 
 
-def _split_questions(dataset: str | Path, cfg: EvalConfig) -> tuple[list[Path], list]:
+def _split_questions(dataset: str | Path, cfg: EvalConfig
+                     ) -> tuple[list[Path], dict[str, list], list]:
     """The scenes of ``cfg.split`` of ``dataset`` that have questions (at most
-    ``cfg.max_scenes`` of them) and every question of the dataset; InputError naming its
-    ``splits.json`` when the split has no question."""
+    ``cfg.max_scenes`` of them), the split's questions by scene id, and the dataset's ``train``
+    questions; InputError naming its ``splits.json`` when the split has no question."""
     from ..datagen.dataset import dataset_scene_dirs
 
     scenes = dataset_scene_dirs(dataset, (cfg.split,))
     questions = dataset_questions(dataset, cfg.unseen)
     if cfg.max_scenes:
         scenes = scenes[:cfg.max_scenes]
-    asked = {q.scene_id for q in questions if q.split == cfg.split}
-    scenes = [s for s in scenes if s.name in asked]
+    by_scene: dict[str, list] = defaultdict(list)
+    for q in questions:
+        if q.split == cfg.split:
+            by_scene[q.scene_id].append(q)
+    scenes = [s for s in scenes if by_scene.get(s.name)]
     if not scenes:
         raise InputError(f"no questions of split {cfg.split!r} for its scenes",
                          Path(dataset) / "splits.json")
-    return scenes, questions
+    return scenes, by_scene, [q for q in questions if q.split == "train"]
 
 
 def _columns(acc: dict[str, float]) -> dict[str, float | None]:
